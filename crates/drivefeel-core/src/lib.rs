@@ -1,18 +1,92 @@
 //! drivefeel-core: the simulator. Mechanical network, friction elements with exact stick-slip,
 //! hybrid BDF integration, model files. See `docs/architecture.md`.
 
+// Errors carry file, line, element, key and time; they are rare and never on a hot path, so
+// their size does not matter.
+#![allow(clippy::result_large_err)]
+
+pub mod elements;
 pub mod error;
+pub mod friction;
+pub mod hybrid;
+pub mod integrator;
+pub mod model;
+pub mod network;
 pub mod result;
+pub mod signals;
+pub mod simulate;
+pub mod spec;
+pub mod table;
 
 pub use error::{Error, ErrorKind, Result};
 pub use result::{EnergyAudit, EventRecord, SimResult, SolverStats};
 
 use std::path::Path;
 
+/// Settings that a caller may override for one run; `None` keeps the model file's value.
+#[derive(Debug, Clone, Default)]
+pub struct SimOptions {
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
+    pub stop_time: Option<f64>,
+    pub output_interval: Option<f64>,
+    pub energy_audit: Option<bool>,
+}
+
+impl SimOptions {
+    fn apply(&self, s: &model::Settings) -> Result<model::Settings> {
+        let mut s = s.clone();
+        let bad = |key: &str, msg: String| Error::model(msg).with_key(key);
+        if let Some(x) = self.rtol {
+            if !(x > 0.0 && x < 1.0) {
+                return Err(bad("rtol", format!("rtol must be in (0, 1), found {x}")));
+            }
+            s.rtol = x;
+        }
+        if let Some(x) = self.atol {
+            if !(x > 0.0 && x < 1.0) {
+                return Err(bad("atol", format!("atol must be in (0, 1), found {x}")));
+            }
+            s.atol = x;
+        }
+        if let Some(x) = self.stop_time {
+            if !(x > s.start_time && x.is_finite()) {
+                return Err(bad(
+                    "stop_time",
+                    format!(
+                        "stop_time must be after start_time = {}, found {x}",
+                        s.start_time
+                    ),
+                ));
+            }
+            s.stop_time = x;
+        }
+        if let Some(x) = self.output_interval {
+            if !(x > 0.0 && x.is_finite()) || (s.stop_time - s.start_time) / x > 5e7 {
+                return Err(bad(
+                    "output_interval",
+                    format!("output_interval must be > 0 and give at most 5e7 points, found {x}"),
+                ));
+            }
+            s.output_interval = x;
+        }
+        if let Some(b) = self.energy_audit {
+            s.energy_audit = b;
+        }
+        if (s.stop_time - s.start_time) / s.output_interval > 5e7 {
+            return Err(bad(
+                "output_interval",
+                "more than 5e7 output points: choose a larger interval".into(),
+            ));
+        }
+        Ok(s)
+    }
+}
+
 /// A compiled model: network, signals and settings, ready to simulate. Immutable; `simulate`
 /// may be called any number of times.
 pub struct Model {
-    name: String,
+    compiled: model::Compiled,
 }
 
 impl Model {
@@ -27,16 +101,39 @@ impl Model {
 
     /// Compile a model from TOML text; `file` names it in error messages.
     #[allow(clippy::should_implement_trait)]
-    pub fn from_str(_src: &str, file: &str) -> Result<Model> {
-        Err(Error::model("not implemented yet").with_file(file))
+    pub fn from_str(src: &str, file: &str) -> Result<Model> {
+        Ok(Model {
+            compiled: model::compile(src, file)?,
+        })
     }
 
     pub fn name(&self) -> &str {
-        &self.name
+        &self.compiled.name
+    }
+
+    pub fn settings(&self) -> &model::Settings {
+        &self.compiled.settings
+    }
+
+    pub fn settings_mut(&mut self) -> &mut model::Settings {
+        &mut self.compiled.settings
     }
 
     /// Run the model from its start to its stop time.
     pub fn simulate(&self) -> Result<SimResult> {
-        Err(Error::model("not implemented yet"))
+        self.simulate_with(&SimOptions::default())
+    }
+
+    /// Run with some settings of the file overridden (tolerances, stop time, output grid).
+    pub fn simulate_with(&self, o: &SimOptions) -> Result<SimResult> {
+        let c = &self.compiled;
+        let settings = o.apply(&c.settings)?;
+        let template = c.system.lock().map(|s| s.clone()).map_err(|_| {
+            Error::new(
+                ErrorKind::Solver,
+                "the model was poisoned by an earlier panic",
+            )
+        })?;
+        simulate::run(template, &c.u0, &c.probe_starts, &settings).map_err(|e| e.with_file(&c.file))
     }
 }

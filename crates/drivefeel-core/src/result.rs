@@ -34,7 +34,7 @@ impl SolverStats {
 
 /// Energy balance of a run (J):
 /// `kinetic_end + stored_end + dissipated - source_work - (kinetic_start + stored_start) = residual`.
-/// `throughput = kinetic_start + stored_start + |source power| integrated`.
+/// `throughput = kinetic_start + stored_start + sum over sources of the integral of |P_i|`.
 #[derive(Debug, Clone, Default)]
 pub struct EnergyAudit {
     pub kinetic_start: f64,

@@ -1,0 +1,198 @@
+//! `ElastoBacklash` (MSL semantics, msl_cases.md §3.5): a spring-damper with a total gap `b`.
+//!
+//! With `x = phi_rel - phi_rel0`, half-gap `h = b/2`, `w = w_rel`:
+//! - in the gap (`|x| <= h`): `tau = 0`;
+//! - for `x > h`: `tau_c = c (x - h)`, `tau_d = d w`; `tau = 0` if `tau_c + tau_d <= 0`
+//!   (the damper may not pull the flanges together), otherwise `tau_c + min(tau_c, tau_d)`;
+//! - for `x < -h`: the mirror image with `max`.
+//!
+//! The torque is continuous. Contact begin and end (`x = +-h`) are state events (kinks).
+//! Stored energy `c (|x| - h)^2 / 2` in contact; dissipated power `(tau - tau_c) w`, which is
+//! never negative. With `b <= 1e-10` the element is a plain spring-damper.
+
+use super::{two_flanges, Ctx, Element, Power};
+use crate::error::Result;
+use crate::network::{Domain, FlangeId, NetBuilder, Network, Row};
+use crate::spec::Item;
+
+#[derive(Clone)]
+pub struct ElastoBacklash {
+    name: String,
+    flanges: [FlangeId; 2],
+    rel: Row,
+    c: f64,
+    d: f64,
+    h: f64,
+    x0: f64,
+    x_start: f64,
+}
+
+pub fn parse(
+    dom: Option<Domain>,
+    base: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+) -> Result<Option<Box<dyn Element>>> {
+    if base != "ElastoBacklash" || dom == Some(Domain::Translational) {
+        return Ok(None);
+    }
+    let c = item.req_f64("c")?;
+    if c < 0.0 {
+        return Err(item.err(Some("c"), format!("must be >= 0, found {c}")));
+    }
+    let d = item.req_f64("d")?;
+    if d < 0.0 {
+        return Err(item.err(Some("d"), format!("must be >= 0, found {d}")));
+    }
+    let b = item.req_f64("b")?;
+    if b < 0.0 {
+        return Err(item.err(Some("b"), format!("total backlash must be >= 0, found {b}")));
+    }
+    let x0 = item.f64_or("phi_rel0", 0.0)?;
+    let x_start = item.f64_or("phi_rel_start", 0.0)?;
+    item.finish(&["type", "name"])?;
+    let flanges = two_flanges(net, &item.name, Domain::Rotational);
+    let h = if b <= 1e-10 { 0.0 } else { b / 2.0 };
+    Ok(Some(Box::new(ElastoBacklash {
+        name: item.name.clone(),
+        flanges,
+        rel: Row::default(),
+        c,
+        d,
+        h,
+        x0,
+        x_start,
+    })))
+}
+
+impl ElastoBacklash {
+    /// (tau, tau_c) for twist `x` (relative to phi_rel0) and relative speed `w`.
+    fn torque(&self, x: f64, w: f64) -> (f64, f64) {
+        let td = self.d * w;
+        if self.h == 0.0 {
+            let tc = self.c * x;
+            return (tc + td, tc);
+        }
+        if x > self.h {
+            let tc = self.c * (x - self.h);
+            if tc + td <= 0.0 {
+                (0.0, tc)
+            } else {
+                (tc + tc.min(td), tc)
+            }
+        } else if x < -self.h {
+            let tc = self.c * (x + self.h);
+            if tc + td >= 0.0 {
+                (0.0, tc)
+            } else {
+                (tc + tc.max(td), tc)
+            }
+        } else {
+            (0.0, 0.0)
+        }
+    }
+}
+
+impl Element for ElastoBacklash {
+    fn clone_box(&self) -> Box<dyn Element> {
+        Box::new(self.clone())
+    }
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn bind(&mut self, net: &Network) {
+        self.rel = net.row(self.flanges[1]).minus(&net.row(self.flanges[0]));
+    }
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn init_states(&self, x: &mut [f64]) {
+        x[0] = self.x_start;
+    }
+    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
+        let w = self.rel.dot(c.u);
+        dx[0] = w;
+        let (tau, _) = self.torque(x[0] - self.x0, w);
+        self.rel.add_force(-tau, f);
+    }
+    fn n_roots(&self) -> usize {
+        if self.h > 0.0 {
+            2
+        } else {
+            0
+        }
+    }
+    fn roots(&self, _c: &Ctx, x: &[f64], r: &mut [f64]) {
+        let xr = x[0] - self.x0;
+        r[0] = xr - self.h;
+        r[1] = xr + self.h;
+    }
+    fn stored_energy(&self, x: &[f64]) -> f64 {
+        let xr = (x[0] - self.x0).abs();
+        if self.h == 0.0 || xr > self.h {
+            0.5 * self.c * (xr - self.h).powi(2)
+        } else {
+            0.0
+        }
+    }
+    fn power(&self, c: &Ctx, x: &[f64]) -> Power {
+        let w = self.rel.dot(c.u);
+        let (tau, tc) = self.torque(x[0] - self.x0, w);
+        Power {
+            dissipated: (tau - tc) * w,
+            source: 0.0,
+        }
+    }
+    fn quantities(&self) -> &'static [&'static str] {
+        &["phi_rel", "w_rel", "tau"]
+    }
+    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
+        let w = self.rel.dot(c.u);
+        match q {
+            0 => x[0],
+            1 => w,
+            _ => self.torque(x[0] - self.x0, w).0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn el(d: f64) -> ElastoBacklash {
+        ElastoBacklash {
+            name: "b".into(),
+            flanges: [FlangeId(1), FlangeId(2)],
+            rel: Row::default(),
+            c: 100.0,
+            d,
+            h: 0.1,
+            x0: 0.0,
+            x_start: 0.0,
+        }
+    }
+
+    #[test]
+    fn never_pulls_and_is_continuous() {
+        let e = el(50.0);
+        for i in -300..=300 {
+            let x = i as f64 * 1e-3;
+            for w in [-20.0, -1.0, 0.0, 1.0, 20.0] {
+                let (tau, _) = e.torque(x, w);
+                if x > 0.1 {
+                    assert!(tau >= 0.0, "pull at x={x} w={w}");
+                } else if x < -0.1 {
+                    assert!(tau <= 0.0, "pull at x={x} w={w}");
+                } else {
+                    assert_eq!(tau, 0.0);
+                }
+                // continuity at the contact edges: tau -> 0 as |x| -> h
+                let (t_edge, _) = e.torque(0.1 + 1e-12, w);
+                assert!(t_edge.abs() < 1e-8);
+                let p = e.torque(x, w);
+                assert!((p.0 - p.1) * w >= -1e-12, "negative dissipation");
+            }
+        }
+    }
+}

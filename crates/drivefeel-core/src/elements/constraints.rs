@@ -1,0 +1,64 @@
+//! Permanent kinematic constraints, eliminated at build time (see `network.rs`):
+//! `Fixed` (the flange does not move) and `IdealGear` with a support flange,
+//! `(w_a - w_s) = ratio (w_b - w_s)`. The gear's reaction torque `(1 - ratio) tau_a` reaches
+//! the support through the elimination itself (the constraint is ideal: it does no work).
+
+use super::{Ctx, Element};
+use crate::error::Result;
+use crate::network::{Domain, FlangeKind, NetBuilder, Network};
+use crate::spec::Item;
+
+#[derive(Clone)]
+pub struct Passive {
+    name: String,
+}
+
+pub fn parse(
+    dom: Option<Domain>,
+    base: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+) -> Result<Option<Box<dyn Element>>> {
+    match base {
+        "Fixed" => {
+            let d = dom.unwrap_or(Domain::Rotational);
+            item.finish(&["type", "name"])?;
+            let f = net.flange(&item.name, "flange", d, FlangeKind::Normal);
+            net.ground(f);
+        }
+        "IdealGear" if dom != Some(Domain::Translational) => {
+            let ratio = item.req_f64("ratio")?;
+            if ratio == 0.0 {
+                return Err(item.err(Some("ratio"), "must not be 0"));
+            }
+            item.finish(&["type", "name"])?;
+            let d = Domain::Rotational;
+            let a = net.flange(&item.name, "flange_a", d, FlangeKind::Normal);
+            let b = net.flange(&item.name, "flange_b", d, FlangeKind::Normal);
+            let s = net.flange(&item.name, "support", d, FlangeKind::Support);
+            // w_a - w_s - ratio (w_b - w_s) = 0
+            net.constrain(vec![(a, 1.0), (b, -ratio), (s, ratio - 1.0)]);
+        }
+        _ => return Ok(None),
+    }
+    Ok(Some(Box::new(Passive {
+        name: item.name.clone(),
+    })))
+}
+
+impl Element for Passive {
+    fn clone_box(&self) -> Box<dyn Element> {
+        Box::new(self.clone())
+    }
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn bind(&mut self, _net: &Network) {}
+    fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
+    fn quantities(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn output(&self, _q: usize, _c: &Ctx, _x: &[f64]) -> f64 {
+        0.0
+    }
+}

@@ -1,0 +1,95 @@
+//! Rigid bodies: `Inertia` (rotational, J dw/dt = sum of torques) and `Mass` (translational,
+//! m dv/dt = sum of forces). Both flanges are the same rigid node. The body's speed is the
+//! speed of its node; its angle or position is integrated only when a model asks for it.
+
+use super::{two_flanges, Ctx, Element};
+use crate::error::Result;
+use crate::network::{Domain, FlangeId, NetBuilder, Network, Row};
+use crate::spec::Item;
+
+#[derive(Clone)]
+pub struct Body {
+    name: String,
+    domain: Domain,
+    flange: FlangeId,
+    row: Row,
+    speed_start: Option<f64>,
+    pos_start: f64,
+}
+
+pub fn parse(
+    dom: Option<Domain>,
+    base: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+) -> Result<Option<Box<dyn Element>>> {
+    let (domain, mkey, vkey, skey) = match (dom, base) {
+        (None | Some(Domain::Rotational), "Inertia") => {
+            (Domain::Rotational, "J", "w_start", "phi_start")
+        }
+        (None | Some(Domain::Translational), "Mass") => {
+            (Domain::Translational, "m", "v_start", "s_start")
+        }
+        _ => return Ok(None),
+    };
+    let m = item.positive(mkey)?;
+    let speed_start = item.opt_f64(vkey)?;
+    let pos_start = item.f64_or(skey, 0.0)?;
+    item.finish(&["type", "name"])?;
+    let [a, b] = two_flanges(net, &item.name, domain);
+    net.rigid(a, b);
+    net.add_mass(a, m, &item.name);
+    Ok(Some(Box::new(Body {
+        name: item.name.clone(),
+        domain,
+        flange: a,
+        row: Row::default(),
+        speed_start,
+        pos_start,
+    })))
+}
+
+impl Element for Body {
+    fn clone_box(&self) -> Box<dyn Element> {
+        Box::new(self.clone())
+    }
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn bind(&mut self, net: &Network) {
+        self.row = net.row(self.flange);
+    }
+    fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
+    fn quantities(&self) -> &'static [&'static str] {
+        match self.domain {
+            Domain::Rotational => &["w", "a"],
+            Domain::Translational => &["v", "a"],
+        }
+    }
+    fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
+        match q {
+            0 => self.row.dot(c.u),
+            _ => self.row.dot(c.ud),
+        }
+    }
+    fn integrated(&self, q: &str) -> Option<(Row, f64)> {
+        let want = match self.domain {
+            Domain::Rotational => "phi",
+            Domain::Translational => "s",
+        };
+        (q == want).then(|| (self.row.clone(), self.pos_start))
+    }
+    fn speed_key(&self) -> &'static str {
+        match self.domain {
+            Domain::Rotational => "w_start",
+            Domain::Translational => "v_start",
+        }
+    }
+    fn initial_speed(&self) -> Option<(Row, f64, bool)> {
+        Some((
+            self.row.clone(),
+            self.speed_start.unwrap_or(0.0),
+            self.speed_start.is_some(),
+        ))
+    }
+}

@@ -1,0 +1,135 @@
+//! Element families. Each file holds one family: its equations, parameters and outputs.
+//!
+//! An element declares its flanges and its topology (rigid bodies, masses, permanent
+//! constraints) on the [`NetBuilder`]; after elimination it receives the velocity rows of its
+//! flanges over the independent velocities `u` ([`Element::bind`]). At run time it adds
+//! generalized forces, writes the derivatives of the states it owns, declares root functions
+//! for its kinks, and reports stored energy and power for the energy audit.
+
+pub mod backlash;
+pub mod constraints;
+pub mod inertia;
+pub mod sources;
+pub mod spring_damper;
+
+use crate::error::Result;
+use crate::network::{Domain, NetBuilder, Network, Row};
+use crate::signals::{Input, Signals};
+use crate::spec::{Item, NumOrSignal};
+
+/// What an element sees during an evaluation.
+pub struct Ctx<'a> {
+    pub t: f64,
+    /// Independent velocities.
+    pub u: &'a [f64],
+    /// Their time derivatives (only filled when outputs are evaluated; zeros in the rhs).
+    pub ud: &'a [f64],
+    /// Signal values.
+    pub sig: &'a [f64],
+}
+
+/// Power flows of an element at one instant (W).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Power {
+    /// Turned into heat (>= 0).
+    pub dissipated: f64,
+    /// Delivered to the network by a source (either sign).
+    pub source: f64,
+}
+
+pub trait Element: Send + Sync {
+    fn clone_box(&self) -> Box<dyn Element>;
+    fn name(&self) -> &str;
+    /// Receive the velocity rows of the flanges after elimination.
+    fn bind(&mut self, net: &Network);
+    /// Number of continuous states the element owns (twists, …).
+    fn n_states(&self) -> usize {
+        0
+    }
+    fn init_states(&self, _x: &mut [f64]) {}
+    /// Add generalized forces to `f` and write the derivatives `dx` of the own states `x`.
+    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]);
+    /// Root functions whose zero crossings are kinks of this element (state events).
+    fn n_roots(&self) -> usize {
+        0
+    }
+    fn roots(&self, _c: &Ctx, _x: &[f64], _r: &mut [f64]) {}
+    fn stored_energy(&self, _x: &[f64]) -> f64 {
+        0.0
+    }
+    fn power(&self, _c: &Ctx, _x: &[f64]) -> Power {
+        Power::default()
+    }
+    /// Output quantities computed on demand (`<name>.<quantity>`); the first ones are the
+    /// defaults when a model lists no outputs.
+    fn quantities(&self) -> &'static [&'static str];
+    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64;
+    /// Quantities integrated only on request (angles, positions): the velocity row to integrate
+    /// and the start value.
+    fn integrated(&self, _q: &str) -> Option<(Row, f64)> {
+        None
+    }
+    /// An initial velocity prescribed by the element (`w_start`, `v_start`), if any; the bool
+    /// says whether the user gave it (true) or it is the default 0 (false).
+    fn initial_speed(&self) -> Option<(Row, f64, bool)> {
+        None
+    }
+    /// The parameter that holds the initial speed (for messages).
+    fn speed_key(&self) -> &'static str {
+        "w_start"
+    }
+}
+
+/// Resolve a number-or-signal parameter into an [`Input`].
+pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
+    match v {
+        NumOrSignal::Num(x) => Ok(Input::Const(x)),
+        NumOrSignal::Signal(n, _) => sigs
+            .index(&n)
+            .map(Input::Sig)
+            .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'"))),
+    }
+}
+
+/// Two-flange helper: flange_a and flange_b of one domain.
+pub fn two_flanges(net: &mut NetBuilder, name: &str, d: Domain) -> [crate::network::FlangeId; 2] {
+    use crate::network::FlangeKind::Normal;
+    [
+        net.flange(name, "flange_a", d, Normal),
+        net.flange(name, "flange_b", d, Normal),
+    ]
+}
+
+/// Split an optional `Rotational.`/`Translational.` prefix off a type name.
+pub fn split_type(t: &str) -> (Option<Domain>, &str) {
+    if let Some(r) = t.strip_prefix("Rotational.") {
+        (Some(Domain::Rotational), r)
+    } else if let Some(r) = t.strip_prefix("Translational.") {
+        (Some(Domain::Translational), r)
+    } else {
+        (None, t)
+    }
+}
+
+/// Parse any non-friction element; `Ok(None)` if `kind` belongs to no family here.
+pub fn parse(
+    kind: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+    sigs: &Signals,
+) -> Result<Option<Box<dyn Element>>> {
+    let (dom, base) = split_type(kind);
+    if let Some(e) = inertia::parse(dom, base, item, net)? {
+        return Ok(Some(e));
+    }
+    if let Some(e) = constraints::parse(dom, base, item, net)? {
+        return Ok(Some(e));
+    }
+    if let Some(e) = spring_damper::parse(dom, base, item, net)? {
+        return Ok(Some(e));
+    }
+    if let Some(e) = backlash::parse(dom, base, item, net)? {
+        return Ok(Some(e));
+    }
+    sources::parse(dom, base, item, net, sigs)
+}

@@ -1,0 +1,298 @@
+//! Coulomb friction elements with a reliable stuck phase (MSL `Clutch`, `Brake`,
+//! `OneWayClutch`, `Translational.Brake`; msl_cases.md §3.2–3.3, after Otter, Elmqvist and
+//! Mattsson 1999).
+//!
+//! Slip `v`: clutch and one-way clutch `w_rel = w_b - w_a`; brake: speed of the braked flange
+//! relative to the support. Normal force `fn = fn_max f_normalized`; clutch and brake are free
+//! when `fn <= 0`. `tau0 = mu(0) cgeo fn`, breakaway capacity `tau0_max = peak tau0`.
+//!
+//! - sliding (`mode = +-1`): `tau = sign(v) cgeo fn mu(|v|)`, the direction held until `v`
+//!   crosses 0 (a state event);
+//! - stuck (`mode = 0`): `v = 0` is an active constraint of the network and `tau` is its
+//!   multiplier `lambda`; breakaway when `|lambda| > tau0_max` (a state event), sliding on in
+//!   the direction of `lambda` with `tau = sign(lambda) tau0` (not `tau0_max`);
+//! - free (`mode = 2`): `tau = 0`.
+//!
+//! The one-way clutch is a freewheel in parallel with a clutch: it overruns (`v > 0`) with the
+//! clutch torque `mu(v) cgeo fn` (0 when disengaged), locks when `v` reaches 0, and holds every
+//! `lambda <= tau0_max` with `tau0_max = max(peak, 1 + 1e-4) tau0` when engaged and the tiny
+//! `1e-4 mu(0) cgeo fn_max` when disengaged.
+//!
+//! `mu(|v|)` interpolates `mu_pos` linearly and extrapolates from the last two rows (MSL); it is
+//! clamped at 0, because a negative friction coefficient would drive the motion.
+//!
+//! The torque acts `+tau` on flange_a (or the support) and `-tau` on flange_b (the braked
+//! flange), so the generalized force is `-g' tau` with `g` the slip row.
+
+use crate::elements::{input, two_flanges};
+use crate::error::Result;
+use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
+use crate::signals::{Input, Signals};
+use crate::spec::Item;
+use crate::table::Table1D;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Clutch,
+    Brake,
+    OneWayClutch,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Backward,
+    Stuck,
+    Forward,
+    Free,
+}
+
+impl Mode {
+    pub fn code(self) -> f64 {
+        match self {
+            Mode::Backward => -1.0,
+            Mode::Stuck => 0.0,
+            Mode::Forward => 1.0,
+            Mode::Free => 2.0,
+        }
+    }
+    pub fn dir(self) -> f64 {
+        match self {
+            Mode::Backward => -1.0,
+            Mode::Forward => 1.0,
+            _ => 0.0,
+        }
+    }
+}
+
+#[derive(Clone)]
+pub struct Friction {
+    pub name: String,
+    pub kind: Kind,
+    pub domain: Domain,
+    /// [a, b] for a clutch; [support, braked flange] for a brake.
+    flanges: [FlangeId; 2],
+    /// Slip velocity row over `u`.
+    pub g: Row,
+    mu: Table1D,
+    mu0: f64,
+    peak: f64,
+    cgeo: f64,
+    fn_max: f64,
+    fn_in: Input,
+    pub mode: Mode,
+    /// Engagement as decided at the last event (`fn > 0`); the engagement root watches it.
+    pub engaged_flag: bool,
+    /// Slip hysteresis of the slip root (rounding level, set at each event): an element that
+    /// starts to slide from a slip of -1e-16 must not see that as a crossing.
+    pub v_hyst: f64,
+    rel_start: f64,
+}
+
+pub fn parse(
+    kind_name: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+    sigs: &Signals,
+) -> Result<Option<Friction>> {
+    let (dom, base) = crate::elements::split_type(kind_name);
+    let (kind, domain) = match (dom, base) {
+        (None | Some(Domain::Rotational), "Clutch") => (Kind::Clutch, Domain::Rotational),
+        (None | Some(Domain::Rotational), "OneWayClutch") => {
+            (Kind::OneWayClutch, Domain::Rotational)
+        }
+        (None | Some(Domain::Rotational), "Brake") => (Kind::Brake, Domain::Rotational),
+        (Some(Domain::Translational), "Brake") => (Kind::Brake, Domain::Translational),
+        _ => return Ok(None),
+    };
+    let mu = match item.opt_rows("mu_pos", 2)? {
+        Some(rows) => {
+            if rows[0][0] < 0.0 {
+                return Err(item.err(Some("mu_pos"), "speeds in mu_pos must be >= 0"));
+            }
+            if rows.iter().any(|r| r[1] < 0.0) {
+                return Err(item.err(Some("mu_pos"), "friction coefficients must be >= 0"));
+            }
+            Table1D::new(&rows).map_err(|m| item.err(Some("mu_pos"), m))?
+        }
+        None => Table1D::constant(0.5),
+    };
+    let peak = item.f64_or("peak", 1.0)?;
+    if peak < 1.0 {
+        return Err(item.err(Some("peak"), format!("must be >= 1, found {peak}")));
+    }
+    let cgeo = item.f64_or("cgeo", 1.0)?;
+    if cgeo <= 0.0 {
+        return Err(item.err(Some("cgeo"), format!("must be > 0, found {cgeo}")));
+    }
+    let fn_max = item.positive("fn_max")?;
+    let v = item.req_num_or_signal("f_normalized")?;
+    let fn_in = input(item, "f_normalized", v, sigs)?;
+    let rel_key = match (kind, domain) {
+        (Kind::Brake, Domain::Rotational) => "phi_start",
+        (Kind::Brake, Domain::Translational) => "s_start",
+        _ => "phi_rel_start",
+    };
+    let rel_start = item.f64_or(rel_key, 0.0)?;
+    item.finish(&["type", "name"])?;
+    let flanges = match kind {
+        Kind::Brake => {
+            let [a, b] = two_flanges(net, &item.name, domain);
+            net.rigid(a, b);
+            let s = net.flange(&item.name, "support", domain, FlangeKind::Support);
+            [s, a]
+        }
+        _ => two_flanges(net, &item.name, domain),
+    };
+    let mu0 = mu.eval(0.0).max(0.0);
+    Ok(Some(Friction {
+        name: item.name.clone(),
+        kind,
+        domain,
+        flanges,
+        g: Row::default(),
+        mu,
+        mu0,
+        peak,
+        cgeo,
+        fn_max,
+        fn_in,
+        mode: Mode::Free,
+        engaged_flag: false,
+        v_hyst: 0.0,
+        rel_start,
+    }))
+}
+
+impl Friction {
+    pub fn bind(&mut self, net: &Network) {
+        self.g = net.row(self.flanges[1]).minus(&net.row(self.flanges[0]));
+    }
+
+    /// Normalized normal-force input.
+    #[inline]
+    pub fn f_norm(&self, sig: &[f64]) -> f64 {
+        self.fn_in.get(sig)
+    }
+
+    #[inline]
+    pub fn engaged(&self, sig: &[f64]) -> bool {
+        self.f_norm(sig) > 0.0
+    }
+
+    #[inline]
+    fn normal_force(&self, sig: &[f64]) -> f64 {
+        self.fn_max * self.f_norm(sig).max(0.0)
+    }
+
+    /// The largest |torque| a stuck element holds before it breaks away (for the one-way
+    /// clutch: the largest positive torque; it holds every negative one).
+    pub fn capacity(&self, sig: &[f64]) -> f64 {
+        let tau0 = self.mu0 * self.cgeo * self.normal_force(sig);
+        match self.kind {
+            Kind::OneWayClutch if !self.engaged(sig) => 1e-4 * self.mu0 * self.cgeo * self.fn_max,
+            Kind::OneWayClutch => self.peak.max(1.0 + 1e-4) * tau0,
+            _ => self.peak * tau0,
+        }
+    }
+
+    /// Friction torque while sliding or free (0 when stuck: the constraint carries it).
+    #[inline]
+    pub fn sliding_torque(&self, v: f64, sig: &[f64]) -> f64 {
+        let dir = self.mode.dir();
+        if dir == 0.0 {
+            return 0.0;
+        }
+        dir * self.cgeo * self.normal_force(sig) * self.mu.eval(v.abs()).max(0.0)
+    }
+
+    /// Does a stuck element with constraint torque `lambda` hold? Returns the excess over
+    /// capacity (> 0: it breaks away) and the direction it would slide in.
+    pub fn excess(&self, lambda: f64, sig: &[f64]) -> (f64, Mode) {
+        let cap = self.capacity(sig);
+        match self.kind {
+            Kind::OneWayClutch => (lambda - cap, Mode::Forward),
+            _ => {
+                let dir = if lambda >= 0.0 {
+                    Mode::Forward
+                } else {
+                    Mode::Backward
+                };
+                (lambda.abs() - cap, dir)
+            }
+        }
+    }
+
+    /// Three root functions, each positive while the current mode stays valid:
+    /// [slip or upper hold margin, lower hold margin, engagement].
+    pub fn roots(&self, v: f64, lambda: f64, sig: &[f64], r: &mut [f64]) {
+        // An exact zero would be reported as a root at every step: nudge it to the valid side.
+        let valid = |x: f64| if x == 0.0 { f64::MIN_POSITIVE } else { x };
+        let fnn = self.f_norm(sig);
+        match self.mode {
+            Mode::Forward | Mode::Backward => {
+                r[0] = valid(self.mode.dir() * v + self.v_hyst);
+                r[1] = 1.0;
+            }
+            Mode::Stuck => {
+                let cap = self.capacity(sig);
+                r[0] = valid(cap - lambda);
+                r[1] = if self.kind == Kind::OneWayClutch {
+                    1.0
+                } else {
+                    valid(cap + lambda)
+                };
+            }
+            Mode::Free => {
+                r[0] = 1.0;
+                r[1] = 1.0;
+            }
+        }
+        // Engagement: free while fn <= 0, engaged while fn > 0.
+        r[2] = if self.engaged_flag {
+            if fnn > 0.0 {
+                fnn
+            } else {
+                -f64::MIN_POSITIVE
+            }
+        } else {
+            valid(-fnn)
+        };
+    }
+
+    /// Mode code for output (one-way clutch overrunning while disengaged: 2).
+    pub fn mode_code(&self, sig: &[f64]) -> f64 {
+        if self.kind == Kind::OneWayClutch && self.mode == Mode::Forward && !self.engaged(sig) {
+            2.0
+        } else {
+            self.mode.code()
+        }
+    }
+
+    pub fn quantities(&self) -> &'static [&'static str] {
+        match (self.kind, self.domain) {
+            (Kind::Brake, Domain::Rotational) => &["w", "tau", "mode", "fn"],
+            (Kind::Brake, Domain::Translational) => &["v", "f", "mode", "fn"],
+            _ => &["w_rel", "tau", "mode", "fn", "a_rel"],
+        }
+    }
+
+    /// Output `q` given slip `v`, slip acceleration `a` and element torque `tau`.
+    pub fn output(&self, q: usize, v: f64, a: f64, tau: f64, sig: &[f64]) -> f64 {
+        match q {
+            0 => v,
+            1 => tau,
+            2 => self.mode_code(sig),
+            3 => self.normal_force(sig),
+            _ => a,
+        }
+    }
+
+    pub fn integrated(&self, q: &str) -> Option<(Row, f64)> {
+        let want = match (self.kind, self.domain) {
+            (Kind::Brake, Domain::Rotational) => "phi",
+            (Kind::Brake, Domain::Translational) => "s",
+            _ => "phi_rel",
+        };
+        (q == want).then(|| (self.g.clone(), self.rel_start))
+    }
+}

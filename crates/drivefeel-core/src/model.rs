@@ -1,0 +1,484 @@
+//! Compile a model file into a [`System`]: sections, signals, elements, connections,
+//! elimination, outputs and the initial state.
+
+use crate::elements;
+use crate::error::{Error, Result};
+use crate::friction;
+use crate::hybrid::{OutputSrc, System, SystemParts};
+use crate::network::{NetBuilder, Row};
+use crate::signals::{self, Signals};
+use crate::spec::{parse_document, Entries, Item, SVal, V};
+use nalgebra::{DMatrix, DVector};
+
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub output_interval: f64,
+    pub rtol: f64,
+    pub atol: f64,
+    pub energy_audit: bool,
+    pub max_steps: usize,
+}
+
+pub struct Compiled {
+    pub name: String,
+    pub file: String,
+    pub description: String,
+    pub settings: Settings,
+    /// The compiled system; each run clones it (behind a mutex so that a model can be shared
+    /// between threads: the system holds its rhs workspace in a `RefCell`).
+    pub system: std::sync::Mutex<System>,
+    pub u0: Vec<f64>,
+    pub probe_starts: Vec<f64>,
+}
+
+const SECTIONS: &[&str] = &["model", "simulation", "network", "element", "signal"];
+
+fn table_entries(v: &SVal) -> Option<&Entries> {
+    match &v.v {
+        V::Table(t) => Some(t),
+        _ => None,
+    }
+}
+
+/// The tables of an array-of-tables section (`[[element]]`), each with its line.
+fn table_array<'a>(doc: &'a Entries, key: &str, file: &str) -> Result<Vec<(usize, &'a Entries)>> {
+    let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
+        return Ok(vec![]);
+    };
+    let V::Arr(items) = &v.v else {
+        return Err(Error::model(format!(
+            "'{key}' must be an array of tables: write [[{key}]]"
+        ))
+        .with_file(file)
+        .with_line(*line));
+    };
+    items
+        .iter()
+        .map(|it| {
+            table_entries(it).map(|t| (it.line, t)).ok_or_else(|| {
+                Error::model(format!(
+                    "each '{key}' entry must be a table: write [[{key}]]"
+                ))
+                .with_file(file)
+                .with_line(it.line)
+            })
+        })
+        .collect()
+}
+
+fn section<'a>(doc: &'a Entries, key: &'a str, file: &'a str) -> Result<Option<Item<'a>>> {
+    let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
+        return Ok(None);
+    };
+    let t = table_entries(v).ok_or_else(|| {
+        Error::model(format!("'{key}' must be a table: write [{key}]"))
+            .with_file(file)
+            .with_line(*line)
+    })?;
+    Ok(Some(Item::new(file, key, *line, t)))
+}
+
+fn named_item<'a>(
+    file: &'a str,
+    section: &'a str,
+    line: usize,
+    t: &'a Entries,
+) -> Result<(Item<'a>, String)> {
+    let mut item = Item::new(file, section, line, t);
+    let name = item.req_str("name")?;
+    if name.is_empty() || name.contains('.') || name.contains(char::is_whitespace) {
+        return Err(item.err(
+            Some("name"),
+            format!("'{name}' is not a valid name (no dots, no spaces, not empty)"),
+        ));
+    }
+    item.name = name;
+    let kind = item.req_str("type")?;
+    Ok((item, kind))
+}
+
+pub fn compile(src: &str, file: &str) -> Result<Compiled> {
+    let doc = parse_document(src, file)?;
+    for (k, line, _) in &doc {
+        if !SECTIONS.contains(&k.as_str()) {
+            return Err(Error::model(format!(
+                "unknown section '{k}' (expected one of: {})",
+                SECTIONS.join(", ")
+            ))
+            .with_file(file)
+            .with_line(*line)
+            .with_key(k));
+        }
+    }
+    let (name, description) = match section(&doc, "model", file)? {
+        Some(m) => {
+            let n = m.opt_str("name")?.unwrap_or_default();
+            let d = m.opt_str("description")?.unwrap_or_default();
+            m.finish(&[])?;
+            (n, d)
+        }
+        None => (String::new(), String::new()),
+    };
+    let sim = section(&doc, "simulation", file)?.ok_or_else(|| {
+        Error::model("missing [simulation] section (stop_time, output_interval, ...)")
+            .with_file(file)
+            .with_line(1)
+    })?;
+    let settings = parse_settings(&sim)?;
+    let outputs_req = sim.opt_str_list("outputs")?.unwrap_or_default();
+    let outputs_line = doc
+        .iter()
+        .find(|(k, _, _)| k == "simulation")
+        .map(|(_, l, _)| *l)
+        .unwrap_or(1);
+    let outputs_line = sim_key_line(&doc, "outputs").unwrap_or(outputs_line);
+    sim.finish(&[])?;
+
+    // Signals first: elements refer to them by name.
+    let mut defs = Vec::new();
+    let mut seen: Vec<String> = Vec::new();
+    for (line, t) in table_array(&doc, "signal", file)? {
+        let (item, kind) = named_item(file, "signal", line, t)?;
+        if seen.contains(&item.name) {
+            return Err(item.err(Some("name"), format!("duplicate name '{}'", item.name)));
+        }
+        seen.push(item.name.clone());
+        defs.push(signals::parse_signal(&item, &kind)?);
+    }
+    let sigs = Signals::build(defs, file)?;
+
+    let mut net = NetBuilder::new(file);
+    let mut elem_lines: Vec<(String, usize)> = Vec::new();
+    // Errors found after parsing (network, initial state) name an element: give its line.
+    let locate = |e: Error, lines: &[(String, usize)]| match (&e.element, e.line) {
+        (Some(el), None) => match lines.iter().find(|(n, _)| n == el) {
+            Some((_, l)) => e.with_line(*l),
+            None => e,
+        },
+        _ => e,
+    };
+    let mut els: Vec<Box<dyn elements::Element>> = Vec::new();
+    let mut frs: Vec<friction::Friction> = Vec::new();
+    for (line, t) in table_array(&doc, "element", file)? {
+        let (item, kind) = named_item(file, "element", line, t)?;
+        elem_lines.push((item.name.clone(), line));
+        if seen.contains(&item.name) {
+            return Err(item.err(
+                Some("name"),
+                format!(
+                    "duplicate name '{}' (element and signal names share one namespace)",
+                    item.name
+                ),
+            ));
+        }
+        seen.push(item.name.clone());
+        if let Some(f) = friction::parse(&kind, &item, &mut net, &sigs)? {
+            frs.push(f);
+        } else if let Some(e) = elements::parse(&kind, &item, &mut net, &sigs)? {
+            els.push(e);
+        } else {
+            return Err(item.err(
+                Some("type"),
+                format!(
+                    "unknown element type '{kind}' (known: {})",
+                    KNOWN_TYPES.join(", ")
+                ),
+            ));
+        }
+    }
+    if let Some(nw) = section(&doc, "network", file)? {
+        let conns = network_connections(&doc, file)?;
+        for (names, line) in conns {
+            net.connect(&names, line)?;
+        }
+        nw.finish(&["connections"])?;
+    }
+    let network = net.finish().map_err(|e| locate(e, &elem_lines))?;
+    for e in els.iter_mut() {
+        e.bind(&network);
+    }
+    for f in frs.iter_mut() {
+        f.bind(&network);
+    }
+    let u0 = initial_speeds(&els, network.n(), file).map_err(|e| locate(e, &elem_lines))?;
+
+    // Outputs: resolve names, allocate integrated angles on request.
+    let mut probes: Vec<(Row, f64)> = Vec::new();
+    let mut outputs: Vec<(String, OutputSrc)> = Vec::new();
+    let want: Vec<String> = if outputs_req.is_empty() {
+        default_outputs(&els, &frs)
+    } else {
+        outputs_req
+    };
+    for o in want {
+        let src = resolve_output(&o, &els, &frs, &sigs, &mut probes).map_err(|m| {
+            Error::model(m)
+                .with_file(file)
+                .with_line(outputs_line)
+                .with_key("outputs")
+        })?;
+        outputs.push((o, src));
+    }
+    let probe_starts: Vec<f64> = probes.iter().map(|p| p.1).collect();
+    let mut system = System::new(SystemParts {
+        elements: els,
+        frictions: frs,
+        signals: sigs,
+        mass: network.mass.clone(),
+        minv: network.mass_inv.clone(),
+        probes,
+        energy_audit: settings.energy_audit,
+        dof_names: network.dof_names.clone(),
+    });
+    system.outputs = outputs;
+    Ok(Compiled {
+        file: file.to_string(),
+        name,
+        description,
+        settings,
+        system: std::sync::Mutex::new(system),
+        u0,
+        probe_starts,
+    })
+}
+
+pub const KNOWN_TYPES: &[&str] = &[
+    "Inertia",
+    "Mass",
+    "Fixed",
+    "IdealGear",
+    "Spring",
+    "Damper",
+    "SpringDamper",
+    "ElastoBacklash",
+    "Torque",
+    "ConstantTorque",
+    "QuadraticSpeedDependentTorque",
+    "LinearSpeedDependentTorque",
+    "Force",
+    "ConstantForce",
+    "Clutch",
+    "Brake",
+    "OneWayClutch",
+    "Translational.Brake",
+    "Translational.Spring",
+    "Translational.Damper",
+    "Translational.SpringDamper",
+    "Translational.Fixed",
+];
+
+fn sim_key_line(doc: &Entries, key: &str) -> Option<usize> {
+    let (_, _, v) = doc.iter().find(|(k, _, _)| k == "simulation")?;
+    table_entries(v)?
+        .iter()
+        .find(|(k, _, _)| k == key)
+        .map(|(_, l, _)| *l)
+}
+
+fn parse_settings(sim: &Item) -> Result<Settings> {
+    let start_time = sim.f64_or("start_time", 0.0)?;
+    let stop_time = sim.req_f64("stop_time")?;
+    if stop_time <= start_time {
+        return Err(sim.err(
+            Some("stop_time"),
+            format!("must be after start_time = {start_time}, found {stop_time}"),
+        ));
+    }
+    let output_interval = match sim.opt_f64("output_interval")? {
+        Some(x) if x <= 0.0 => {
+            return Err(sim.err(Some("output_interval"), format!("must be > 0, found {x}")))
+        }
+        Some(x) => x,
+        None => (stop_time - start_time) / 500.0,
+    };
+    if (stop_time - start_time) / output_interval > 5e7 {
+        return Err(sim.err(
+            Some("output_interval"),
+            "more than 5e7 output points: choose a larger interval",
+        ));
+    }
+    let rtol = sim.f64_or("rtol", 1e-6)?;
+    let atol = sim.f64_or("atol", 1e-8)?;
+    for (k, v) in [("rtol", rtol), ("atol", atol)] {
+        if !(v > 0.0 && v < 1.0) {
+            return Err(sim.err(Some(k), format!("must be in (0, 1), found {v}")));
+        }
+    }
+    let max_steps = sim.f64_or("max_steps", 1e6)?;
+    if max_steps < 1.0 {
+        return Err(sim.err(Some("max_steps"), "must be >= 1"));
+    }
+    Ok(Settings {
+        start_time,
+        stop_time,
+        output_interval,
+        rtol,
+        atol,
+        energy_audit: sim.opt_bool("energy_audit")?.unwrap_or(true),
+        max_steps: max_steps as usize,
+    })
+}
+
+/// `[network] connections = [["a.flange_b", "b.flange_a"], ...]` with a line per entry.
+fn network_connections(doc: &Entries, file: &str) -> Result<Vec<(Vec<String>, usize)>> {
+    let Some((_, _, nw)) = doc.iter().find(|(k, _, _)| k == "network") else {
+        return Ok(vec![]);
+    };
+    let Some(t) = table_entries(nw) else {
+        return Ok(vec![]);
+    };
+    let Some((_, line, v)) = t.iter().find(|(k, _, _)| k == "connections") else {
+        return Ok(vec![]);
+    };
+    let bad = |l: usize| {
+        Error::model("expected an array of connections, each an array of flange names: [[\"J1.flange_b\", \"clutch1.flange_a\"], ...]")
+            .with_file(file)
+            .with_line(l)
+            .with_key("connections")
+    };
+    let V::Arr(list) = &v.v else {
+        return Err(bad(*line));
+    };
+    list.iter()
+        .map(|c| {
+            let V::Arr(names) = &c.v else {
+                return Err(bad(c.line));
+            };
+            let names = names
+                .iter()
+                .map(|n| match &n.v {
+                    V::Str(s) => Ok(s.clone()),
+                    _ => Err(bad(n.line)),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok((names, c.line))
+        })
+        .collect()
+}
+
+/// Solve for the independent velocities from the speeds the elements prescribe: given ones
+/// first, default zeros only where the given ones leave freedom. Inconsistent given speeds
+/// are an error naming the elements.
+fn initial_speeds(els: &[Box<dyn elements::Element>], n: usize, file: &str) -> Result<Vec<f64>> {
+    let mut rows: Vec<(DVector<f64>, f64, bool, &str, &str)> = Vec::new();
+    for e in els {
+        if let Some((row, v, given)) = e.initial_speed() {
+            rows.push((row.to_dense(n), v, given, e.name(), e.speed_key()));
+        }
+    }
+    rows.sort_by_key(|r| !r.2);
+    let mut basis: Vec<DVector<f64>> = Vec::new();
+    let mut chosen: Vec<usize> = Vec::new();
+    for (i, (r, _, _, _, _)) in rows.iter().enumerate() {
+        let mut q = r.clone();
+        for b in &basis {
+            let c = b.dot(&q);
+            q -= b * c;
+        }
+        let nq = q.norm();
+        if nq > 1e-9 * r.norm().max(1e-300) {
+            basis.push(q / nq);
+            chosen.push(i);
+        }
+        if basis.len() == n {
+            break;
+        }
+    }
+    let mut a = DMatrix::zeros(chosen.len(), n);
+    let mut b = DVector::zeros(chosen.len());
+    for (k, &i) in chosen.iter().enumerate() {
+        a.set_row(k, &rows[i].0.transpose());
+        b[k] = rows[i].1;
+    }
+    let u = if chosen.len() == n {
+        a.lu().solve(&b).unwrap_or_else(|| DVector::zeros(n))
+    } else {
+        // fewer bodies than DOFs cannot happen with a positive definite mass matrix; keep
+        // the least-squares answer
+        a.svd(true, true)
+            .solve(&b, 1e-12)
+            .unwrap_or_else(|_| DVector::zeros(n))
+    };
+    for (r, v, given, name, key) in &rows {
+        if *given {
+            let got = r.dot(&u);
+            if (got - v).abs() > 1e-9 * (1.0 + v.abs()) {
+                let first = rows.iter().find(|x| x.2).map(|x| x.3).unwrap_or("?");
+                return Err(Error::model(format!(
+                    "inconsistent initial speeds: '{name}' is given {v} but the constraints and the speeds given to the other \
+                     bodies (first: '{first}') imply {got}; give the speed of one body per rigid group"
+                ))
+                .with_file(file)
+                .with_element(name)
+                .with_key(key));
+            }
+        }
+    }
+    Ok(u.iter().copied().collect())
+}
+
+fn default_outputs(els: &[Box<dyn elements::Element>], frs: &[friction::Friction]) -> Vec<String> {
+    let mut v = Vec::new();
+    for e in els {
+        for q in e.quantities() {
+            v.push(format!("{}.{q}", e.name()));
+        }
+    }
+    for f in frs {
+        for q in f.quantities() {
+            v.push(format!("{}.{q}", f.name));
+        }
+    }
+    v
+}
+
+fn resolve_output(
+    o: &str,
+    els: &[Box<dyn elements::Element>],
+    frs: &[friction::Friction],
+    sigs: &Signals,
+    probes: &mut Vec<(Row, f64)>,
+) -> std::result::Result<OutputSrc, String> {
+    let Some((el, q)) = o.rsplit_once('.') else {
+        return Err(format!(
+            "output '{o}' is not of the form \"element.quantity\""
+        ));
+    };
+    if let Some((i, e)) = els.iter().enumerate().find(|(_, e)| e.name() == el) {
+        if let Some(k) = e.quantities().iter().position(|x| *x == q) {
+            return Ok(OutputSrc::Element(i, k));
+        }
+        if let Some(p) = e.integrated(q) {
+            probes.push(p);
+            return Ok(OutputSrc::Quad(probes.len() - 1));
+        }
+        return Err(format!(
+            "element '{el}' has no output '{q}' (it has: {})",
+            e.quantities().join(", ")
+        ));
+    }
+    if let Some((i, f)) = frs.iter().enumerate().find(|(_, f)| f.name == el) {
+        if let Some(k) = f.quantities().iter().position(|x| *x == q) {
+            return Ok(OutputSrc::Friction(i, k));
+        }
+        if let Some(p) = f.integrated(q) {
+            probes.push(p);
+            return Ok(OutputSrc::Quad(probes.len() - 1));
+        }
+        return Err(format!(
+            "element '{el}' has no output '{q}' (it has: {})",
+            f.quantities().join(", ")
+        ));
+    }
+    if let Some(s) = sigs.index(el) {
+        if q == "y" {
+            return Ok(OutputSrc::Signal(s));
+        }
+        return Err(format!("signal '{el}' has only the output 'y'"));
+    }
+    Err(format!(
+        "output '{o}' refers to undefined element or signal '{el}'"
+    ))
+}

@@ -1,0 +1,513 @@
+//! The mechanical network: flanges joined by connections into nodes, permanent linear
+//! constraints between node velocities eliminated once at build time.
+//!
+//! Node velocities `v` (N of them) satisfy the permanent constraints `C v = 0` (ground,
+//! ideal gears, …). Gaussian elimination of `C` expresses each pivot velocity through the
+//! free ones: `v = T u`, with `u` the independent velocities. Pivots are chosen among nodes
+//! without inertia first, so that `u` are, where possible, velocities of bodies. The reduced
+//! mass matrix is `M = T' diag(m) T`; it must be positive definite, otherwise part of the
+//! network moves without inertia, which is a model error.
+
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use std::collections::HashMap;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Domain {
+    Rotational,
+    Translational,
+}
+
+impl Domain {
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Domain::Rotational => "rotational",
+            Domain::Translational => "translational",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FlangeId(pub usize);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlangeKind {
+    Normal,
+    /// A housing flange: fixed to ground when left unconnected (MSL `useSupport = false`).
+    Support,
+}
+
+#[derive(Debug, Clone)]
+struct FlangeDecl {
+    element: String,
+    name: String,
+    domain: Domain,
+    kind: FlangeKind,
+    connected: bool,
+}
+
+/// A permanent linear constraint `sum coeff_i v(flange_i) = 0`.
+#[derive(Debug, Clone)]
+struct Constraint {
+    terms: Vec<(FlangeId, f64)>,
+}
+
+/// A velocity as a sparse linear combination of the independent velocities `u`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Row {
+    pub idx: Vec<usize>,
+    pub val: Vec<f64>,
+}
+
+impl Row {
+    #[inline]
+    pub fn dot(&self, u: &[f64]) -> f64 {
+        self.idx
+            .iter()
+            .zip(&self.val)
+            .map(|(&i, &c)| c * u[i])
+            .sum()
+    }
+    /// `f += s * row'`: a force `s` on this coordinate, as generalized forces on `u`.
+    #[inline]
+    pub fn add_force(&self, s: f64, f: &mut [f64]) {
+        for (&i, &c) in self.idx.iter().zip(&self.val) {
+            f[i] += c * s;
+        }
+    }
+    /// `self - other`, e.g. the relative speed `w_b - w_a`.
+    pub fn minus(&self, other: &Row) -> Row {
+        let mut dense: Vec<(usize, f64)> = self
+            .idx
+            .iter()
+            .copied()
+            .zip(self.val.iter().copied())
+            .collect();
+        for (&i, &c) in other.idx.iter().zip(&other.val) {
+            match dense.iter_mut().find(|(j, _)| *j == i) {
+                Some(e) => e.1 -= c,
+                None => dense.push((i, -c)),
+            }
+        }
+        dense.retain(|(_, c)| *c != 0.0);
+        dense.sort_by_key(|e| e.0);
+        Row {
+            idx: dense.iter().map(|e| e.0).collect(),
+            val: dense.iter().map(|e| e.1).collect(),
+        }
+    }
+    pub fn to_dense(&self, n: usize) -> DVector<f64> {
+        let mut v = DVector::zeros(n);
+        for (&i, &c) in self.idx.iter().zip(&self.val) {
+            v[i] = c;
+        }
+        v
+    }
+}
+
+pub struct NetBuilder {
+    file: String,
+    flanges: Vec<FlangeDecl>,
+    by_name: HashMap<(String, String), FlangeId>,
+    parent: Vec<usize>,
+    masses: Vec<(FlangeId, f64, String)>,
+    constraints: Vec<Constraint>,
+}
+
+pub const GROUND: FlangeId = FlangeId(0);
+
+/// The result of elimination.
+pub struct Network {
+    /// Node of each flange (`None`: ground).
+    node_of: Vec<Option<usize>>,
+    /// `v = T u` (N x n).
+    pub t: DMatrix<f64>,
+    /// Reduced mass matrix `M = T' diag(m) T` (n x n) and its inverse.
+    pub mass: DMatrix<f64>,
+    pub mass_inv: DMatrix<f64>,
+    /// For each independent velocity, a readable name (the flanges of its node).
+    pub dof_names: Vec<String>,
+}
+
+impl NetBuilder {
+    pub fn new(file: &str) -> Self {
+        let ground = FlangeDecl {
+            element: "ground".into(),
+            name: "ground".into(),
+            domain: Domain::Rotational,
+            kind: FlangeKind::Normal,
+            connected: true,
+        };
+        NetBuilder {
+            file: file.to_string(),
+            flanges: vec![ground],
+            by_name: HashMap::new(),
+            parent: vec![0],
+            masses: vec![],
+            constraints: vec![],
+        }
+    }
+
+    pub fn flange(
+        &mut self,
+        element: &str,
+        name: &str,
+        domain: Domain,
+        kind: FlangeKind,
+    ) -> FlangeId {
+        let id = FlangeId(self.flanges.len());
+        self.flanges.push(FlangeDecl {
+            element: element.to_string(),
+            name: name.to_string(),
+            domain,
+            kind,
+            connected: false,
+        });
+        self.parent.push(id.0);
+        self.by_name
+            .insert((element.to_string(), name.to_string()), id);
+        id
+    }
+
+    fn find(&mut self, mut i: usize) -> usize {
+        while self.parent[i] != i {
+            self.parent[i] = self.parent[self.parent[i]];
+            i = self.parent[i];
+        }
+        i
+    }
+
+    fn union(&mut self, a: FlangeId, b: FlangeId) {
+        let (ra, rb) = (self.find(a.0), self.find(b.0));
+        if ra != rb {
+            // keep ground (0) as the root of its class
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            self.parent[hi] = lo;
+        }
+    }
+
+    /// Two flanges of one rigid body (an inertia's flange_a and flange_b).
+    pub fn rigid(&mut self, a: FlangeId, b: FlangeId) {
+        self.union(a, b);
+    }
+
+    pub fn ground(&mut self, a: FlangeId) {
+        self.union(a, GROUND);
+    }
+
+    pub fn add_mass(&mut self, a: FlangeId, m: f64, element: &str) {
+        self.masses.push((a, m, element.to_string()));
+    }
+
+    pub fn constrain(&mut self, terms: Vec<(FlangeId, f64)>) {
+        self.constraints.push(Constraint { terms });
+    }
+
+    /// Connect flanges named `"element.flange"`; `line` locates the connection in the file.
+    pub fn connect(&mut self, names: &[String], line: usize) -> Result<()> {
+        let err = |m: String| {
+            Error::model(m)
+                .with_file(&self.file)
+                .with_line(line)
+                .with_key("connections")
+        };
+        if names.len() < 2 {
+            return Err(err("a connection needs at least two flanges".into()));
+        }
+        let mut ids = Vec::new();
+        for n in names {
+            let Some((el, fl)) = n.rsplit_once('.') else {
+                return Err(err(format!("'{n}' is not of the form \"element.flange\"")));
+            };
+            let id = match self.by_name.get(&(el.to_string(), fl.to_string())) {
+                Some(id) => *id,
+                None => {
+                    let known: Vec<&str> = self
+                        .flanges
+                        .iter()
+                        .filter(|f| f.element == el)
+                        .map(|f| f.name.as_str())
+                        .collect();
+                    return Err(if known.is_empty() {
+                        err(format!("connection refers to undefined element '{el}'"))
+                            .with_element(el)
+                    } else {
+                        err(format!(
+                            "element '{el}' has no flange '{fl}' (its flanges: {})",
+                            known.join(", ")
+                        ))
+                        .with_element(el)
+                    });
+                }
+            };
+            ids.push(id);
+        }
+        let d0 = self.flanges[ids[0].0].domain;
+        for (id, n) in ids.iter().zip(names) {
+            let f = &self.flanges[id.0];
+            if f.domain != d0 {
+                return Err(err(format!(
+                    "cannot connect the {} flange '{n}' to the {} flange '{}'",
+                    f.domain.describe(),
+                    d0.describe(),
+                    names[0]
+                )));
+            }
+        }
+        for id in &ids {
+            self.flanges[id.0].connected = true;
+        }
+        for w in ids.windows(2) {
+            self.union(w[0], w[1]);
+        }
+        Ok(())
+    }
+
+    pub fn is_connected(&self, f: FlangeId) -> bool {
+        self.flanges[f.0].connected
+    }
+
+    /// Ground unconnected supports, number the nodes, eliminate the constraints.
+    pub fn finish(mut self) -> Result<Network> {
+        for i in 1..self.flanges.len() {
+            if self.flanges[i].kind == FlangeKind::Support && !self.flanges[i].connected {
+                self.union(FlangeId(i), GROUND);
+            }
+        }
+        let ground_root = self.find(0);
+        let mut node_of = vec![None; self.flanges.len()];
+        let mut roots: Vec<usize> = Vec::new();
+        for (i, slot) in node_of.iter_mut().enumerate() {
+            let r = self.find(i);
+            if r == ground_root {
+                continue;
+            }
+            let k = match roots.iter().position(|&x| x == r) {
+                Some(k) => k,
+                None => {
+                    roots.push(r);
+                    roots.len() - 1
+                }
+            };
+            *slot = Some(k);
+        }
+        let nn = roots.len();
+        let mut m = vec![0.0; nn];
+        for (f, mass, _) in &self.masses {
+            if let Some(k) = node_of[f.0] {
+                m[k] += mass;
+            }
+        }
+        let node_names: Vec<String> = (0..nn)
+            .map(|k| {
+                let mut els: Vec<String> = Vec::new();
+                for (i, f) in self.flanges.iter().enumerate() {
+                    if node_of[i] == Some(k) {
+                        let s = format!("{}.{}", f.element, f.name);
+                        els.push(s);
+                    }
+                }
+                els.join(" = ")
+            })
+            .collect();
+        let mut c = DMatrix::<f64>::zeros(self.constraints.len(), nn);
+        for (r, con) in self.constraints.iter().enumerate() {
+            for (f, coeff) in &con.terms {
+                if let Some(k) = node_of[f.0] {
+                    c[(r, k)] += coeff;
+                }
+            }
+        }
+        let t = eliminate(c, &m);
+        let n = t.ncols();
+        if n == 0 {
+            return Err(Error::model(
+                "the network has no degree of freedom: every flange is fixed",
+            )
+            .with_file(&self.file));
+        }
+        let mass = t.transpose() * DMatrix::from_diagonal(&DVector::from_vec(m.clone())) * &t;
+        let dof_names: Vec<String> = (0..n)
+            .map(|j| {
+                let k = (0..nn).find(|&k| {
+                    t[(k, j)] == 1.0 && t.row(k).iter().filter(|x| **x != 0.0).count() == 1
+                });
+                k.map(|k| node_names[k].clone())
+                    .unwrap_or_else(|| format!("dof{j}"))
+            })
+            .collect();
+        let chol = mass.clone().cholesky();
+        let Some(chol) = chol.filter(|c| c.l().diagonal().iter().all(|d| *d > 1e-150)) else {
+            return Err(self.massless_error(&t, &m, &node_of, &mass));
+        };
+        let mass_inv = chol.inverse();
+        Ok(Network {
+            node_of,
+            t,
+            mass,
+            mass_inv,
+            dof_names,
+        })
+    }
+
+    /// Name the flanges and elements of the part of the network that has no inertia.
+    fn massless_error(
+        &self,
+        t: &DMatrix<f64>,
+        _m: &[f64],
+        node_of: &[Option<usize>],
+        mass: &DMatrix<f64>,
+    ) -> Error {
+        let eig = mass.clone().symmetric_eigen();
+        let (jmin, _) = eig
+            .eigenvalues
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap_or((0, &0.0));
+        let z = eig.eigenvectors.column(jmin);
+        let vz = t * z;
+        let scale = vz.amax().max(1e-300);
+        let mut flanges = Vec::new();
+        let mut elements: Vec<String> = Vec::new();
+        for (i, f) in self.flanges.iter().enumerate() {
+            if let Some(k) = node_of[i] {
+                if vz[k].abs() > 1e-9 * scale {
+                    flanges.push(format!("{}.{}", f.element, f.name));
+                    if !elements.contains(&f.element) {
+                        elements.push(f.element.clone());
+                    }
+                }
+            }
+        }
+        let mut e = Error::model(format!(
+            "part of the network has no inertia: flanges {} can move without moving any inertia or mass (elements: {}). \
+             Connect them to a body, fix them, or remove the element",
+            flanges.join(", "),
+            elements.join(", ")
+        ))
+        .with_file(&self.file);
+        if let Some(el) = elements.first() {
+            e = e.with_element(el);
+        }
+        e
+    }
+}
+
+/// Gaussian elimination of `C v = 0`; returns `T` with `v = T u`. Pivots prefer massless nodes
+/// and, among those, the largest coefficient.
+fn eliminate(mut c: DMatrix<f64>, m: &[f64]) -> DMatrix<f64> {
+    let (rows, nn) = c.shape();
+    let mut pivot_of_row: Vec<(usize, usize)> = Vec::new(); // (row, col)
+    let mut is_pivot = vec![false; nn];
+    for r in 0..rows {
+        let rmax = c.row(r).amax();
+        if rmax == 0.0 {
+            continue;
+        }
+        let tol = 1e-12 * rmax;
+        let mut best: Option<(usize, bool, f64)> = None;
+        for j in 0..nn {
+            let a = c[(r, j)].abs();
+            if is_pivot[j] || a <= tol {
+                continue;
+            }
+            let massless = m[j] == 0.0;
+            let better = match best {
+                None => true,
+                Some((_, bm, ba)) => (massless && !bm) || (massless == bm && a > ba),
+            };
+            if better {
+                best = Some((j, massless, a));
+            }
+        }
+        let Some((p, _, _)) = best else { continue };
+        let piv = c[(r, p)];
+        for j in 0..nn {
+            c[(r, j)] /= piv;
+        }
+        for r2 in 0..rows {
+            if r2 != r {
+                let f = c[(r2, p)];
+                if f != 0.0 {
+                    for j in 0..nn {
+                        c[(r2, j)] -= f * c[(r, j)];
+                    }
+                    c[(r2, p)] = 0.0;
+                }
+            }
+        }
+        is_pivot[p] = true;
+        pivot_of_row.push((r, p));
+    }
+    let free: Vec<usize> = (0..nn).filter(|j| !is_pivot[*j]).collect();
+    let mut t = DMatrix::<f64>::zeros(nn, free.len());
+    for (u, &j) in free.iter().enumerate() {
+        t[(j, u)] = 1.0;
+    }
+    for &(r, p) in &pivot_of_row {
+        for (u, &j) in free.iter().enumerate() {
+            let x = -c[(r, j)];
+            if x.abs() > 1e-15 {
+                t[(p, u)] = x;
+            }
+        }
+    }
+    t
+}
+
+impl Network {
+    pub fn n(&self) -> usize {
+        self.t.ncols()
+    }
+
+    /// Velocity of a flange as a row over `u` (empty for ground).
+    pub fn row(&self, f: FlangeId) -> Row {
+        let Some(k) = self.node_of[f.0] else {
+            return Row::default();
+        };
+        let mut row = Row::default();
+        for j in 0..self.t.ncols() {
+            let x = self.t[(k, j)];
+            if x != 0.0 {
+                row.idx.push(j);
+                row.val.push(x);
+            }
+        }
+        row
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gear_on_a_compliant_housing_keeps_the_housing_as_a_dof() {
+        // shaft (J=1) -> gear ratio 3 with support = housing (J=5) -> massless output flange
+        let mut b = NetBuilder::new("t");
+        let s = b.flange("shaft", "flange", Domain::Rotational, FlangeKind::Normal);
+        let h = b.flange("housing", "flange", Domain::Rotational, FlangeKind::Normal);
+        let out = b.flange("gear", "flange_b", Domain::Rotational, FlangeKind::Normal);
+        b.add_mass(s, 1.0, "shaft");
+        b.add_mass(h, 5.0, "housing");
+        // (v_s - v_h) - 3 (v_out - v_h) = 0
+        b.constrain(vec![(s, 1.0), (h, 2.0), (out, -3.0)]);
+        let net = b.finish().unwrap();
+        assert_eq!(net.n(), 2);
+        let r = net.row(out);
+        let u = [3.0, 0.3]; // shaft, housing
+        let expect = 0.3 + (3.0 - 0.3) / 3.0;
+        assert!((r.dot(&u) - expect).abs() < 1e-15);
+    }
+
+    #[test]
+    fn massless_part_is_named() {
+        let mut b = NetBuilder::new("t.toml");
+        let a = b.flange("J1", "flange_a", Domain::Rotational, FlangeKind::Normal);
+        let _x = b.flange("spring", "flange_b", Domain::Rotational, FlangeKind::Normal);
+        b.add_mass(a, 1.0, "J1");
+        let e = b.finish().err().expect("must fail");
+        assert!(e.message.contains("spring.flange_b"), "{e}");
+    }
+}

@@ -1,0 +1,343 @@
+//! The run loop: integrate within a mode, stop at time events and roots, settle the modes,
+//! restart; record outputs on the grid plus both sides of every event.
+//!
+//! Quadratures (angles asked for as outputs, the energy audit's dissipated energy and source
+//! work) feed nothing back into the dynamics. They are integrated outside the BDF state, by
+//! three-point Gauss-Legendre over each step on the integrator's dense output, which is exact
+//! for the interpolating polynomial (degree <= 5): as accurate as the solution itself, and
+//! without enlarging the Newton system.
+
+use crate::error::{Error, Result};
+use crate::hybrid::System;
+use crate::integrator::{Bdf, Integrator, StepOutcome};
+use crate::model::Settings;
+use crate::result::{EnergyAudit, EventRecord, SimResult};
+use diffsol::{NalgebraMat, OdeBuilder};
+use std::cell::RefCell;
+use std::rc::Rc;
+
+struct Recorder {
+    columns: Vec<Vec<f64>>,
+    row: Vec<f64>,
+}
+
+impl Recorder {
+    fn push(&mut self, sys: &System, t: f64, y: &[f64], q: &[f64]) {
+        self.row.clear();
+        sys.outputs_at(t, y, q, &mut self.row);
+        self.columns[0].push(t);
+        for (c, v) in self.columns[1..].iter_mut().zip(&self.row) {
+            c.push(*v);
+        }
+    }
+}
+
+/// Quadrature state: the integrals at the start `ta` of the current step.
+struct Quads {
+    ta: f64,
+    at_ta: Vec<f64>,
+    scratch: Vec<f64>,
+    rates: Vec<f64>,
+    ybuf: Vec<f64>,
+}
+
+const GAUSS: [(f64, f64); 3] = [
+    (-0.774_596_669_241_483_4, 5.0 / 9.0),
+    (0.0, 8.0 / 9.0),
+    (0.774_596_669_241_483_4, 5.0 / 9.0),
+];
+
+impl Quads {
+    /// Integrals from `ta` to `tb` (inside the last step) added to `at_ta`, into `scratch`;
+    /// with `probes_only` just the integrated outputs (for output rows inside a step).
+    fn integrate_to(
+        &mut self,
+        sys: &System,
+        integ: &dyn Integrator,
+        tb: f64,
+        probes_only: bool,
+    ) -> std::result::Result<(), String> {
+        self.scratch.copy_from_slice(&self.at_ta);
+        let h = tb - self.ta;
+        if h <= 0.0 || (probes_only && sys.n_probes() == 0) {
+            return Ok(());
+        }
+        for (x, w) in GAUSS {
+            let t = self.ta + 0.5 * h * (1.0 + x);
+            integ.interpolate(t, &mut self.ybuf)?;
+            sys.quad_rates(t, &self.ybuf, &mut self.rates, probes_only);
+            for (s, r) in self.scratch.iter_mut().zip(&self.rates) {
+                *s += 0.5 * h * w * r;
+            }
+        }
+        Ok(())
+    }
+    /// Accept the integral up to `tb` as the new start of the next step.
+    fn advance(
+        &mut self,
+        sys: &System,
+        integ: &dyn Integrator,
+        tb: f64,
+    ) -> std::result::Result<(), String> {
+        self.integrate_to(sys, integ, tb, false)?;
+        self.at_ta.copy_from_slice(&self.scratch);
+        self.ta = tb;
+        Ok(())
+    }
+}
+
+/// Simulate a fresh copy `sys0` of the compiled system from `u0`.
+pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> Result<SimResult> {
+    sys0.set_energy_audit(s.energy_audit);
+    let mut y = sys0.initial_state(u0);
+    let t0 = s.start_time;
+    let init = sys0.handle_event(t0, &mut y, true, None)?;
+    let n_y = sys0.n_y;
+    let e_kin0 = sys0.kinetic_energy(&y[..sys0.n_u]);
+    let e_sto0 = sys0.stored_energy(&y);
+    let nroots = sys0.n_roots();
+    let nq = sys0.n_quad();
+    let mut quads = Quads {
+        ta: t0,
+        at_ta: sys0.initial_quads(probe_starts),
+        scratch: sys0.initial_quads(probe_starts),
+        rates: vec![0.0; nq],
+        ybuf: vec![0.0; n_y],
+    };
+    let e_slot = sys0.energy_slot();
+    let sys = Rc::new(RefCell::new(sys0));
+
+    let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
+    let y_init = y.clone();
+    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
+        .t0(t0)
+        .rtol(s.rtol)
+        .atol(vec![s.atol; n_y])
+        .rhs_implicit(
+            move |x: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| s1.borrow().rhs(t, x, dy),
+            move |x: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| {
+                s2.borrow().jac_mul(t, x, v, out)
+            },
+        )
+        .init(
+            move |_p: &[f64], _t: f64, y0: &mut [f64]| y0.copy_from_slice(&y_init),
+            n_y,
+        )
+        .root(
+            move |x: &[f64], _p: &[f64], t: f64, r: &mut [f64]| s3.borrow().roots(t, x, r),
+            nroots,
+        )
+        .build()
+        .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
+    problem.ode_options.max_number_timesteps = s.max_steps;
+    let mut integ = Bdf::new(&problem)
+        .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?;
+
+    let names: Vec<String> = std::iter::once("time".to_string())
+        .chain(sys.borrow().outputs.iter().map(|(n, _)| n.clone()))
+        .collect();
+    let mut rec = Recorder {
+        columns: vec![Vec::new(); names.len()],
+        row: Vec::new(),
+    };
+    let mut events = vec![EventRecord {
+        time: t0,
+        kind: "initial".into(),
+        description: init.changes.join("; "),
+    }];
+    let mut stats_ev = (0usize, 0usize, 0usize, 0usize); // time, state, mode changes, restarts
+    rec.push(&sys.borrow(), t0, &y, &quads.at_ta);
+
+    let t_end = s.stop_time;
+    let dt = s.output_interval;
+    let tscale = t_end.abs().max(t0.abs()).max(1.0);
+    let mut k_grid: u64 = 1;
+    let grid = |k: u64| t0 + k as f64 * dt;
+    let mut ybuf = vec![0.0; n_y];
+    let mut dy = vec![0.0; n_y];
+    let mut last_event_t = f64::NEG_INFINITY;
+    let mut same_time_events = 0;
+    let mut root_owner = String::new();
+    let mut fired: Option<usize>;
+    let mut steps: usize = 0;
+
+    let fail = |t: f64, msg: String, sys: &System, y: &[f64]| {
+        Error::solver(t, format!("{msg}; state: {}", sys.describe_state(y)))
+    };
+
+    'outer: loop {
+        let t_now = integ.t();
+        if t_now >= t_end - 1e-14 * tscale {
+            break;
+        }
+        let next_ev = sys.borrow().signals.next_event(t_now);
+        let t_stop = next_ev.map_or(t_end, |e| e.min(t_end));
+        let is_time_event = next_ev.is_some_and(|e| e <= t_end);
+        integ
+            .set_stop_time(t_stop)
+            .map_err(|e| fail(t_now, e, &sys.borrow(), &y))?;
+        loop {
+            steps += 1;
+            if steps > s.max_steps {
+                integ.state(&mut ybuf);
+                return Err(fail(
+                    integ.t(),
+                    format!("more than max_steps = {} integration steps", s.max_steps),
+                    &sys.borrow(),
+                    &ybuf,
+                ));
+            }
+            let outcome = integ.step().map_err(|e| {
+                integ.state(&mut ybuf);
+                fail(
+                    integ.t(),
+                    format!("integration failed: {e}"),
+                    &sys.borrow(),
+                    &ybuf,
+                )
+            })?;
+            let (t_ev, state_event) = match outcome {
+                StepOutcome::Internal => {
+                    let tc = integ.t();
+                    let sb = sys.borrow();
+                    while grid(k_grid) <= tc && grid(k_grid) < t_stop - 1e-12 * tscale {
+                        let tg = grid(k_grid);
+                        integ
+                            .interpolate(tg, &mut ybuf)
+                            .map_err(|e| fail(tc, e, &sb, &y))?;
+                        quads
+                            .integrate_to(&sb, &integ, tg, true)
+                            .map_err(|e| fail(tc, e, &sb, &y))?;
+                        rec.push(&sb, tg, &ybuf, &quads.scratch);
+                        k_grid += 1;
+                    }
+                    quads
+                        .advance(&sb, &integ, tc)
+                        .map_err(|e| fail(tc, e, &sb, &y))?;
+                    continue;
+                }
+                StepOutcome::Root(tr, idx) => {
+                    root_owner = sys.borrow().root_owner(idx);
+                    fired = Some(idx);
+                    (tr, true)
+                }
+                StepOutcome::Stop => {
+                    fired = None;
+                    (t_stop, false)
+                }
+            };
+            {
+                let sb = sys.borrow();
+                // grid points strictly before the event
+                while grid(k_grid) < t_ev - 1e-12 * tscale {
+                    let tg = grid(k_grid);
+                    integ
+                        .interpolate(tg, &mut ybuf)
+                        .map_err(|e| fail(t_ev, e, &sb, &y))?;
+                    quads
+                        .integrate_to(&sb, &integ, tg, true)
+                        .map_err(|e| fail(t_ev, e, &sb, &y))?;
+                    rec.push(&sb, tg, &ybuf, &quads.scratch);
+                    k_grid += 1;
+                }
+                while grid(k_grid) <= t_ev + 1e-12 * tscale {
+                    k_grid += 1; // covered by the event rows
+                }
+                quads
+                    .advance(&sb, &integ, t_ev)
+                    .map_err(|e| fail(t_ev, e, &sb, &y))?;
+            }
+            if state_event {
+                integ
+                    .move_back(t_ev)
+                    .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
+            }
+            integ.state(&mut y);
+            rec.push(&sys.borrow(), t_ev, &y, &quads.at_ta);
+            if !state_event && (!is_time_event || t_ev >= t_end) {
+                break 'outer;
+            }
+            // the event itself
+            if t_ev - last_event_t <= 1e-12 * tscale {
+                same_time_events += 1;
+                if same_time_events > 50 {
+                    return Err(fail(
+                        t_ev,
+                        "more than 50 events at the same instant (chattering)".into(),
+                        &sys.borrow(),
+                        &y,
+                    ));
+                }
+            } else {
+                same_time_events = 0;
+            }
+            last_event_t = t_ev;
+            let out = sys.borrow_mut().handle_event(t_ev, &mut y, false, fired)?;
+            quads.at_ta[e_slot] += out.ke_loss;
+            if state_event {
+                stats_ev.1 += 1;
+            } else {
+                stats_ev.0 += 1;
+            }
+            stats_ev.2 += out.changes.len();
+            stats_ev.3 += 1;
+            events.push(EventRecord {
+                time: t_ev,
+                kind: if state_event { "state" } else { "time" }.into(),
+                description: if state_event && out.changes.is_empty() {
+                    format!("({root_owner}: no mode change)")
+                } else {
+                    out.changes.join("; ")
+                },
+            });
+            sys.borrow().rhs(t_ev, &y, &mut dy);
+            integ
+                .restart(&y, &dy)
+                .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
+            rec.push(&sys.borrow(), t_ev, &y, &quads.at_ta);
+            if t_ev >= t_end - 1e-14 * tscale {
+                break 'outer;
+            }
+            continue 'outer;
+        }
+    }
+
+    let sysb = sys.borrow();
+    let mut stats = integ.stats();
+    stats.time_events = stats_ev.0;
+    stats.state_events = stats_ev.1;
+    stats.mode_changes = stats_ev.2;
+    stats.restarts = stats_ev.3;
+    stats.rhs_evaluations = sysb.rhs_count();
+    let energy = match sysb.energy_states(&quads.at_ta) {
+        Some([diss, work, abs]) => {
+            let e_kin = sysb.kinetic_energy(&y[..sysb.n_u]);
+            let e_sto = sysb.stored_energy(&y);
+            let residual = e_kin + e_sto + diss - work - (e_kin0 + e_sto0);
+            let throughput = e_kin0 + e_sto0 + abs;
+            EnergyAudit {
+                kinetic_start: e_kin0,
+                kinetic_end: e_kin,
+                stored_start: e_sto0,
+                stored_end: e_sto,
+                dissipated: diss,
+                source_work: work,
+                throughput,
+                residual,
+                relative_residual: if throughput > 0.0 {
+                    residual.abs() / throughput
+                } else {
+                    residual.abs()
+                },
+            }
+        }
+        None => EnergyAudit::default(),
+    };
+    Ok(SimResult {
+        names,
+        columns: rec.columns,
+        stats,
+        energy,
+        events,
+    })
+}

@@ -1,0 +1,348 @@
+//! The model file as an owned tree with a line number on every key and value, and typed
+//! accessors that turn every mistake into an error naming file, line, element and key.
+
+use crate::error::{Error, ErrorKind, Result};
+use std::cell::RefCell;
+use toml::de::{DeTable, DeValue};
+
+#[derive(Debug, Clone)]
+pub enum V {
+    Num(f64),
+    Int(i64),
+    Str(String),
+    Bool(bool),
+    Arr(Vec<SVal>),
+    Table(Vec<(String, usize, SVal)>),
+    Other(&'static str),
+}
+
+/// The entries of a table: key, line of the key, value.
+pub type Entries = [(String, usize, SVal)];
+
+#[derive(Debug, Clone)]
+pub struct SVal {
+    pub line: usize,
+    pub v: V,
+}
+
+impl SVal {
+    pub fn type_name(&self) -> &'static str {
+        match &self.v {
+            V::Num(_) => "float",
+            V::Int(_) => "integer",
+            V::Str(_) => "string",
+            V::Bool(_) => "boolean",
+            V::Arr(_) => "array",
+            V::Table(_) => "table",
+            V::Other(s) => s,
+        }
+    }
+    pub fn as_f64(&self) -> Option<f64> {
+        match self.v {
+            V::Num(x) => Some(x),
+            V::Int(i) => Some(i as f64),
+            _ => None,
+        }
+    }
+}
+
+/// Line starts of the source text, to turn byte offsets into 1-based line numbers.
+struct Lines(Vec<usize>);
+
+impl Lines {
+    fn new(text: &str) -> Self {
+        let mut v = vec![0];
+        v.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        Lines(v)
+    }
+    fn line(&self, byte: usize) -> usize {
+        self.0.partition_point(|&s| s <= byte)
+    }
+}
+
+fn parse_float(s: &str) -> Option<f64> {
+    let s = s.replace('_', "");
+    match s.as_str() {
+        "inf" | "+inf" => Some(f64::INFINITY),
+        "-inf" => Some(f64::NEG_INFINITY),
+        "nan" | "+nan" | "-nan" => Some(f64::NAN),
+        _ => s.parse().ok(),
+    }
+}
+
+fn convert(v: &DeValue<'_>, line: usize, lines: &Lines) -> SVal {
+    let v = match v {
+        DeValue::String(s) => V::Str(s.to_string()),
+        DeValue::Integer(i) => match i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()) {
+            Ok(x) => V::Int(x),
+            Err(_) => V::Other("out-of-range integer"),
+        },
+        DeValue::Float(f) => match parse_float(f.as_str()) {
+            Some(x) => V::Num(x),
+            None => V::Other("unreadable float"),
+        },
+        DeValue::Boolean(b) => V::Bool(*b),
+        DeValue::Datetime(_) => V::Other("datetime"),
+        DeValue::Array(a) => V::Arr(
+            a.iter()
+                .map(|x| convert(x.get_ref(), lines.line(x.span().start), lines))
+                .collect(),
+        ),
+        DeValue::Table(t) => V::Table(convert_table(t, lines)),
+    };
+    SVal { line, v }
+}
+
+fn convert_table(t: &DeTable<'_>, lines: &Lines) -> Vec<(String, usize, SVal)> {
+    t.iter()
+        .map(|(k, v)| {
+            let kl = lines.line(k.span().start);
+            let vl = lines.line(v.span().start);
+            (k.get_ref().to_string(), kl, convert(v.get_ref(), vl, lines))
+        })
+        .collect()
+}
+
+/// Parse TOML text into an owned tree; a syntax error names the file and line.
+pub fn parse_document(text: &str, file: &str) -> Result<Vec<(String, usize, SVal)>> {
+    let lines = Lines::new(text);
+    match DeTable::parse(text) {
+        Ok(doc) => Ok(convert_table(doc.get_ref(), &lines)),
+        Err(e) => {
+            let mut err = Error::new(
+                ErrorKind::Parse,
+                format!("malformed TOML: {}", e.message().trim()),
+            )
+            .with_file(file);
+            if let Some(span) = e.span() {
+                err = err.with_line(lines.line(span.start));
+            }
+            Err(err)
+        }
+    }
+}
+
+/// A value passed as either a number or the name of a signal.
+#[derive(Debug, Clone)]
+pub enum NumOrSignal {
+    Num(f64),
+    Signal(String, usize),
+}
+
+/// One table of the file (`[simulation]`, one `[[element]]` …) with checked, typed access.
+/// Keys that are read are remembered; [`Item::finish`] rejects the rest as unknown.
+pub struct Item<'a> {
+    pub file: &'a str,
+    pub line: usize,
+    /// Element or signal name for error messages ("" for sections).
+    pub name: String,
+    pub section: &'a str,
+    entries: &'a [(String, usize, SVal)],
+    used: RefCell<Vec<&'a str>>,
+}
+
+impl<'a> Item<'a> {
+    pub fn new(
+        file: &'a str,
+        section: &'a str,
+        line: usize,
+        entries: &'a [(String, usize, SVal)],
+    ) -> Self {
+        Item {
+            file,
+            line,
+            name: String::new(),
+            section,
+            entries,
+            used: RefCell::new(Vec::new()),
+        }
+    }
+
+    fn lookup(&self, key: &str) -> Option<&'a (String, usize, SVal)> {
+        let e = self.entries.iter().find(|(k, _, _)| k == key)?;
+        self.used.borrow_mut().push(e.0.as_str());
+        Some(e)
+    }
+
+    /// An error at this item (its header line), or at `key` if given and present.
+    pub fn err(&self, key: Option<&str>, msg: impl Into<String>) -> Error {
+        let line = key
+            .and_then(|k| self.entries.iter().find(|(kk, _, _)| kk == k))
+            .map(|(_, l, _)| *l)
+            .unwrap_or(self.line);
+        let mut e = Error::model(msg).with_file(self.file).with_line(line);
+        if !self.name.is_empty() {
+            e = e.with_element(&self.name);
+        }
+        if let Some(k) = key {
+            e = e.with_key(k);
+        }
+        e
+    }
+
+    fn wrong_type(&self, key: &str, want: &str, got: &SVal) -> Error {
+        self.err(
+            Some(key),
+            format!("expected {want}, found {}", got.type_name()),
+        )
+    }
+
+    pub fn has(&self, key: &str) -> bool {
+        self.entries.iter().any(|(k, _, _)| k == key)
+    }
+
+    pub fn opt_f64(&self, key: &str) -> Result<Option<f64>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, _, v)) => match v.as_f64() {
+                Some(x) if x.is_finite() => Ok(Some(x)),
+                Some(x) => Err(self.err(Some(key), format!("expected a finite number, found {x}"))),
+                None => Err(self.wrong_type(key, "a number", v)),
+            },
+        }
+    }
+
+    pub fn f64_or(&self, key: &str, default: f64) -> Result<f64> {
+        Ok(self.opt_f64(key)?.unwrap_or(default))
+    }
+
+    pub fn req_f64(&self, key: &str) -> Result<f64> {
+        self.opt_f64(key)?.ok_or_else(|| {
+            self.err(
+                None,
+                format!("missing required parameter '{key}' (a number)"),
+            )
+            .with_key(key)
+        })
+    }
+
+    /// A required number that must be strictly positive (inertias, masses, durations …).
+    pub fn positive(&self, key: &str) -> Result<f64> {
+        let x = self.req_f64(key)?;
+        if x <= 0.0 {
+            return Err(self.err(Some(key), format!("must be > 0, found {x}")));
+        }
+        Ok(x)
+    }
+
+    pub fn non_negative_or(&self, key: &str, default: f64) -> Result<f64> {
+        let x = self.f64_or(key, default)?;
+        if x < 0.0 {
+            return Err(self.err(Some(key), format!("must be >= 0, found {x}")));
+        }
+        Ok(x)
+    }
+
+    pub fn opt_bool(&self, key: &str) -> Result<Option<bool>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, _, SVal { v: V::Bool(b), .. })) => Ok(Some(*b)),
+            Some((_, _, v)) => Err(self.wrong_type(key, "true or false", v)),
+        }
+    }
+
+    pub fn opt_str(&self, key: &str) -> Result<Option<String>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, _, SVal { v: V::Str(s), .. })) => Ok(Some(s.clone())),
+            Some((_, _, v)) => Err(self.wrong_type(key, "a string", v)),
+        }
+    }
+
+    pub fn req_str(&self, key: &str) -> Result<String> {
+        self.opt_str(key)?.ok_or_else(|| {
+            self.err(None, format!("missing required key '{key}' (a string)"))
+                .with_key(key)
+        })
+    }
+
+    pub fn opt_str_list(&self, key: &str) -> Result<Option<Vec<String>>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, _, SVal { v: V::Arr(a), .. })) => a
+                .iter()
+                .map(|x| match &x.v {
+                    V::Str(s) => Ok(s.clone()),
+                    _ => Err(self.wrong_type(key, "an array of strings", x)),
+                })
+                .collect::<Result<Vec<_>>>()
+                .map(Some),
+            Some((_, _, v)) => Err(self.wrong_type(key, "an array of strings", v)),
+        }
+    }
+
+    pub fn opt_f64_list(&self, key: &str) -> Result<Option<Vec<f64>>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, _, SVal { v: V::Arr(a), .. })) => a
+                .iter()
+                .map(|x| {
+                    x.as_f64()
+                        .ok_or_else(|| self.wrong_type(key, "an array of numbers", x))
+                })
+                .collect::<Result<Vec<_>>>()
+                .map(Some),
+            Some((_, _, v)) => Err(self.wrong_type(key, "an array of numbers", v)),
+        }
+    }
+
+    /// A table given as rows of numbers, `[[x, y], …]`; `ncols` entries per row, first column
+    /// strictly increasing.
+    pub fn opt_rows(&self, key: &str, ncols: usize) -> Result<Option<Vec<Vec<f64>>>> {
+        let Some((_, _, v)) = self.lookup(key) else {
+            return Ok(None);
+        };
+        let V::Arr(rows) = &v.v else {
+            return Err(self.wrong_type(key, "an array of rows [[x, y], ...]", v));
+        };
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let V::Arr(cells) = &r.v else {
+                return Err(self.wrong_type(key, "an array of rows [[x, y], ...]", r));
+            };
+            let row: Option<Vec<f64>> = cells.iter().map(|c| c.as_f64()).collect();
+            out.push(row.ok_or_else(|| self.err(Some(key), "table rows must hold numbers only"))?);
+        }
+        crate::table::validate_rows(&out, ncols).map_err(|m| self.err(Some(key), m))?;
+        Ok(Some(out))
+    }
+
+    pub fn opt_num_or_signal(&self, key: &str) -> Result<Option<NumOrSignal>> {
+        match self.lookup(key) {
+            None => Ok(None),
+            Some((_, l, v)) => match &v.v {
+                V::Str(s) => Ok(Some(NumOrSignal::Signal(s.clone(), *l))),
+                _ => match v.as_f64() {
+                    Some(x) if x.is_finite() => Ok(Some(NumOrSignal::Num(x))),
+                    _ => Err(self.wrong_type(key, "a number or the name of a signal", v)),
+                },
+            },
+        }
+    }
+
+    pub fn req_num_or_signal(&self, key: &str) -> Result<NumOrSignal> {
+        self.opt_num_or_signal(key)?.ok_or_else(|| {
+            self.err(
+                None,
+                format!("missing required input '{key}' (a number or a signal name)"),
+            )
+            .with_key(key)
+        })
+    }
+
+    /// Reject keys that no accessor asked for: a misspelt parameter must not be ignored.
+    pub fn finish(&self, also_allowed: &[&str]) -> Result<()> {
+        let used = self.used.borrow();
+        for (k, _, _) in self.entries {
+            if !used.contains(&k.as_str()) && !also_allowed.contains(&k.as_str()) {
+                let what = if self.name.is_empty() {
+                    format!("[{}]", self.section)
+                } else {
+                    format!("this {}", self.section)
+                };
+                return Err(self.err(Some(k), format!("unknown key '{k}' for {what}")));
+            }
+        }
+        Ok(())
+    }
+}

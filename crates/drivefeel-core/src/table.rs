@@ -1,0 +1,109 @@
+//! One-dimensional lookup tables: rows `[x, y]`, linear interpolation, linear extrapolation
+//! from the first or last two rows (MSL `CombiTable1Ds` with linear segments and
+//! `LastTwoPoints` extrapolation). A one-row table is constant.
+
+#[derive(Debug, Clone)]
+pub struct Table1D {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+/// Why a table was rejected; the caller adds file, line, element and key.
+pub fn validate_rows(rows: &[Vec<f64>], ncols: usize) -> Result<(), String> {
+    if rows.is_empty() {
+        return Err("table has no rows".into());
+    }
+    for (i, r) in rows.iter().enumerate() {
+        if r.len() != ncols {
+            return Err(format!(
+                "row {} has {} entries, expected {ncols}",
+                i + 1,
+                r.len()
+            ));
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(format!("row {} has a non-finite entry", i + 1));
+        }
+    }
+    for (i, w) in rows.windows(2).enumerate() {
+        if w[1][0] <= w[0][0] {
+            return Err(format!(
+                "abscissa is not strictly increasing: row {} has {} after {}",
+                i + 2,
+                w[1][0],
+                w[0][0]
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Table1D {
+    /// Rows `[x, y]`, x strictly increasing (checked by [`validate_rows`]).
+    pub fn new(rows: &[Vec<f64>]) -> Result<Self, String> {
+        validate_rows(rows, 2)?;
+        Ok(Table1D {
+            x: rows.iter().map(|r| r[0]).collect(),
+            y: rows.iter().map(|r| r[1]).collect(),
+        })
+    }
+
+    pub fn constant(v: f64) -> Self {
+        Table1D {
+            x: vec![0.0],
+            y: vec![v],
+        }
+    }
+
+    /// Index `i` of the segment `[x_i, x_{i+1}]` used for `x` (clamped to the end segments,
+    /// which then extrapolate).
+    fn segment(&self, x: f64) -> usize {
+        let n = self.x.len();
+        if n < 2 {
+            return 0;
+        }
+        // partition_point: first index with x_i > x
+        let p = self.x.partition_point(|&xi| xi <= x);
+        p.saturating_sub(1).min(n - 2)
+    }
+
+    pub fn eval(&self, x: f64) -> f64 {
+        if self.x.len() == 1 {
+            return self.y[0];
+        }
+        let i = self.segment(x);
+        let (x0, x1, y0, y1) = (self.x[i], self.x[i + 1], self.y[i], self.y[i + 1]);
+        y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+    }
+
+    pub fn breakpoints(&self) -> &[f64] {
+        &self.x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolates_and_extrapolates_linearly() {
+        let t = Table1D::new(&[vec![0.0, 0.5], vec![1.0, 1.0], vec![2.0, 0.0]]).unwrap();
+        assert_eq!(t.eval(0.5), 0.75);
+        assert_eq!(t.eval(1.0), 1.0);
+        assert_eq!(t.eval(-1.0), 0.0); // slope 0.5 from the first two rows
+        assert_eq!(t.eval(3.0), -1.0); // slope -1 from the last two rows
+    }
+
+    #[test]
+    fn one_row_is_constant() {
+        let t = Table1D::new(&[vec![0.0, 0.5]]).unwrap();
+        assert_eq!(t.eval(-3.0), 0.5);
+        assert_eq!(t.eval(7.0), 0.5);
+    }
+
+    #[test]
+    fn rejects_non_increasing_abscissa() {
+        let e = Table1D::new(&[vec![0.0, 0.5], vec![0.0, 1.0]]).unwrap_err();
+        assert!(e.contains("strictly increasing"), "{e}");
+    }
+}

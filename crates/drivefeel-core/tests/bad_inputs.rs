@@ -1,0 +1,300 @@
+//! Every bad input gives an error that names the file, the line, the element and the key,
+//! and nothing panics.
+
+use drivefeel_core::{ErrorKind, Model};
+
+const BASE: &str = r#"
+[simulation]
+stop_time = 1.0
+output_interval = 0.01
+
+[network]
+connections = [
+  ["torque.flange", "J1.flange_a"],
+  ["J1.flange_b", "clutch.flange_a"],
+  ["clutch.flange_b", "J2.flange_a"],
+]
+
+[[signal]]
+type = "Sine"
+name = "drive"
+amplitude = 10.0
+frequency = 5.0
+
+[[element]]
+type = "Torque"
+name = "torque"
+tau = "drive"
+
+[[element]]
+type = "Inertia"
+name = "J1"
+J = 1.0
+w_start = 10.0
+
+[[element]]
+type = "Clutch"
+name = "clutch"
+fn_max = 20.0
+f_normalized = 1.0
+
+[[element]]
+type = "Inertia"
+name = "J2"
+J = 1.0
+"#;
+
+/// Line (1-based) of the first occurrence of `needle` in `src`.
+fn line_of(src: &str, needle: &str) -> usize {
+    let pos = src
+        .find(needle)
+        .unwrap_or_else(|| panic!("'{needle}' not in source"));
+    src[..pos].matches('\n').count() + 1
+}
+
+fn fail(src: &str) -> drivefeel_core::Error {
+    match Model::from_str(src, "bad.toml") {
+        Ok(m) => match m.simulate() {
+            Ok(_) => panic!("model was accepted"),
+            Err(e) => e,
+        },
+        Err(e) => e,
+    }
+}
+
+fn check(
+    e: &drivefeel_core::Error,
+    line: usize,
+    element: Option<&str>,
+    key: Option<&str>,
+    words: &str,
+) {
+    let msg = e.to_string();
+    assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
+    assert_eq!(e.line, Some(line), "{msg}");
+    assert_eq!(e.element.as_deref(), element, "{msg}");
+    assert_eq!(e.key.as_deref(), key, "{msg}");
+    assert!(msg.contains(words), "message '{msg}' lacks '{words}'");
+}
+
+#[test]
+fn the_base_model_is_valid() {
+    let m = Model::from_str(BASE, "ok.toml").expect("valid");
+    let r = m.simulate().expect("runs");
+    assert!(r.columns[0].len() > 100);
+}
+
+#[test]
+fn unknown_element_type() {
+    let src = BASE.replace("type = \"Clutch\"", "type = \"Klutch\"");
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "\"Klutch\""),
+        Some("clutch"),
+        Some("type"),
+        "unknown element type 'Klutch'",
+    );
+}
+
+#[test]
+fn missing_required_parameter() {
+    let src = BASE.replace("fn_max = 20.0\n", "");
+    let e = fail(&src);
+    // reported at the element's header line
+    let line = line_of(&src, "type = \"Clutch\"") - 1;
+    check(
+        &e,
+        line,
+        Some("clutch"),
+        Some("fn_max"),
+        "missing required parameter 'fn_max'",
+    );
+}
+
+#[test]
+fn zero_and_negative_inertia() {
+    for bad in ["J = 0.0", "J = -2.0"] {
+        let src = BASE.replacen("J = 1.0", bad, 1);
+        let e = fail(&src);
+        check(&e, line_of(&src, bad), Some("J1"), Some("J"), "must be > 0");
+    }
+}
+
+#[test]
+fn connection_to_undefined_element_or_flange() {
+    let src = BASE.replace(
+        "[\"clutch.flange_b\", \"J2.flange_a\"]",
+        "[\"clutch.flange_b\", \"J3.flange_a\"]",
+    );
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "J3.flange_a"),
+        Some("J3"),
+        Some("connections"),
+        "undefined element 'J3'",
+    );
+    let src = BASE.replace(
+        "[\"clutch.flange_b\", \"J2.flange_a\"]",
+        "[\"clutch.flange_c\", \"J2.flange_a\"]",
+    );
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "clutch.flange_c"),
+        Some("clutch"),
+        Some("connections"),
+        "has no flange 'flange_c'",
+    );
+}
+
+#[test]
+fn table_abscissa_not_increasing() {
+    let src = BASE.replace(
+        "fn_max = 20.0",
+        "fn_max = 20.0\nmu_pos = [[0.0, 0.5], [1.0, 0.4], [0.5, 0.3]]",
+    );
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "mu_pos"),
+        Some("clutch"),
+        Some("mu_pos"),
+        "not strictly increasing",
+    );
+}
+
+#[test]
+fn network_part_without_inertia() {
+    // a spring hanging from J2 with its other flange free: that flange has no inertia
+    let src = BASE.to_string()
+        + "\n[[element]]\ntype = \"Spring\"\nname = \"loose\"\nc = 100.0\n"
+        + "\n[[element]]\ntype = \"Damper\"\nname = \"loose2\"\nd = 1.0\n";
+    let src = src.replace(
+        "[\"clutch.flange_b\", \"J2.flange_a\"],",
+        "[\"clutch.flange_b\", \"J2.flange_a\"],\n  [\"J2.flange_b\", \"loose.flange_a\"],\n  [\"loose.flange_b\", \"loose2.flange_a\"],",
+    );
+    let e = fail(&src);
+    assert_eq!(e.kind, ErrorKind::Model);
+    let msg = e.to_string();
+    assert!(msg.contains("no inertia"), "{msg}");
+    assert!(msg.contains("loose.flange_b"), "{msg}");
+    assert_eq!(e.file.as_deref(), Some("bad.toml"));
+    assert!(e.element.is_some(), "{msg}");
+}
+
+#[test]
+fn algebraic_signal_loop() {
+    let src = BASE.to_string()
+        + "\n[[signal]]\ntype = \"Add\"\nname = \"a\"\ninputs = [\"drive\", \"b\"]\n"
+        + "\n[[signal]]\ntype = \"Gain\"\nname = \"b\"\ninput = \"a\"\nk = 0.5\n";
+    let e = fail(&src);
+    let msg = e.to_string();
+    assert!(msg.contains("algebraic loop through signals"), "{msg}");
+    assert!(
+        msg.contains("a -> b -> a") || msg.contains("b -> a -> b"),
+        "{msg}"
+    );
+    let el = e.element.clone().unwrap();
+    let header = if el == "a" {
+        "name = \"a\""
+    } else {
+        "name = \"b\""
+    };
+    // reported at the [[signal]] header, two lines above the name
+    assert_eq!(e.line, Some(line_of(&src, header) - 2), "{msg}");
+}
+
+#[test]
+fn malformed_toml() {
+    let src = BASE.replace("J = 1.0\nw_start", "J = = 1.0\nw_start");
+    let e = fail(&src);
+    assert_eq!(e.kind, ErrorKind::Parse);
+    assert_eq!(e.file.as_deref(), Some("bad.toml"));
+    assert_eq!(e.line, Some(line_of(&src, "J = = 1.0")), "{e}");
+    assert!(e.to_string().contains("malformed TOML"), "{e}");
+}
+
+#[test]
+fn misspelt_key_is_not_ignored() {
+    let src = BASE.replace("fn_max = 20.0", "fn_max = 20.0\npaek = 1.1");
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "paek"),
+        Some("clutch"),
+        Some("paek"),
+        "unknown key 'paek'",
+    );
+}
+
+#[test]
+fn undefined_signal_reference() {
+    let src = BASE.replace("tau = \"drive\"", "tau = \"drvie\"");
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "\"drvie\""),
+        Some("torque"),
+        Some("tau"),
+        "undefined signal 'drvie'",
+    );
+}
+
+#[test]
+fn unknown_output() {
+    let src = BASE.replace(
+        "output_interval = 0.01",
+        "output_interval = 0.01\noutputs = [\"J1.w\", \"J1.omega\"]",
+    );
+    let e = fail(&src);
+    check(
+        &e,
+        line_of(&src, "outputs"),
+        None,
+        Some("outputs"),
+        "has no output 'omega'",
+    );
+}
+
+#[test]
+fn inconsistent_initial_speeds_through_a_gear() {
+    let src = r#"
+[simulation]
+stop_time = 0.1
+[network]
+connections = [["J1.flange_b", "gear.flange_a"], ["gear.flange_b", "J2.flange_a"]]
+[[element]]
+type = "Inertia"
+name = "J1"
+J = 1.0
+w_start = 10.0
+[[element]]
+type = "IdealGear"
+name = "gear"
+ratio = 2.0
+[[element]]
+type = "Inertia"
+name = "J2"
+J = 1.0
+w_start = 3.0
+"#;
+    let e = fail(src);
+    assert!(e.to_string().contains("inconsistent initial speeds"), "{e}");
+    assert!(e.element.is_some());
+}
+
+#[test]
+fn garbage_never_panics() {
+    // every prefix of a valid file either compiles or errors; none panics
+    for cut in (0..BASE.len()).step_by(7) {
+        let src = &BASE[..cut];
+        let r = std::panic::catch_unwind(|| {
+            if let Ok(m) = Model::from_str(src, "cut.toml") {
+                let _ = m.simulate();
+            }
+        });
+        assert!(r.is_ok(), "panic on prefix of length {cut}");
+    }
+}

@@ -1,0 +1,304 @@
+//! `drivefeel._core`: thin PyO3 bindings over `drivefeel-core`.
+//!
+//! This layer only translates: it loads and simulates through the core API, hands every result
+//! column to NumPy without copying (`Vec::into_pyarray`), releases the GIL while Rust works,
+//! maps core errors onto `drivefeel.ModelError` / `drivefeel.SimulationError` and keeps every
+//! Rust panic on this side of the FFI boundary. The user-facing API is `python/drivefeel`.
+
+// `drivefeel_core::Error` is a rich value type on purpose (file, line, element, key, time);
+// the core allows this lint for the same reason.
+#![allow(clippy::result_large_err)]
+
+use std::any::Any;
+use std::collections::HashSet;
+use std::panic::{self, AssertUnwindSafe};
+use std::path::PathBuf;
+
+use drivefeel_core as dfc;
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+pyo3::create_exception!(
+    drivefeel,
+    ModelError,
+    PyValueError,
+    "A model file could not be read, is not valid TOML, or does not describe a valid model.\n\n\
+     Attributes: file, line, element, key, time (None where unknown), kind ('parse' or \
+     'model') and message (the text without its location)."
+);
+
+pyo3::create_exception!(
+    drivefeel,
+    SimulationError,
+    PyRuntimeError,
+    "A simulation failed: the integrator or the event iteration did not succeed, or the \
+     simulator hit an internal error.\n\n\
+     Attributes: file, line, element, key, time (None where unknown), kind ('solver' or \
+     'internal') and message (the text without its location)."
+);
+
+/// Attributes that every drivefeel exception instance carries (None where unknown).
+const ERROR_ATTRS: [&str; 7] = ["file", "line", "element", "key", "time", "kind", "message"];
+
+// `simulate` runs with the GIL released and a frozen pyclass may be shared between Python
+// threads, so the compiled model must be Send + Sync (plain data plus immutable tables).
+const _: () = {
+    const fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<dfc::Model>();
+};
+
+fn panic_text(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "(panic payload is not a string)".to_string()
+    }
+}
+
+/// Runs `f` with the GIL released and turns a panic inside it into a `SimulationError`.
+fn call_core<T, F>(py: Python<'_>, what: &str, file: Option<&str>, f: F) -> PyResult<T>
+where
+    T: Send,
+    F: FnOnce() -> dfc::Result<T> + Send,
+{
+    match py.detach(|| panic::catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(err)) => Err(core_error(py, &err)),
+        Err(payload) => Err(internal_error(
+            py,
+            file,
+            &format!(
+                "internal error: drivefeel-core panicked while {what}: {}. This is a bug in \
+                 drivefeel; please report it together with the model file.",
+                panic_text(payload.as_ref())
+            ),
+        )),
+    }
+}
+
+fn set_attrs(err: &PyErr, py: Python<'_>, attrs: &[(&str, Py<PyAny>)]) -> PyResult<()> {
+    let value = err.value(py);
+    for (name, v) in attrs {
+        value.setattr(*name, v)?;
+    }
+    Ok(())
+}
+
+fn core_error(py: Python<'_>, e: &dfc::Error) -> PyErr {
+    let text = e.to_string();
+    let (err, kind) = match e.kind {
+        dfc::ErrorKind::Parse => (ModelError::new_err(text), "parse"),
+        dfc::ErrorKind::Model => (ModelError::new_err(text), "model"),
+        dfc::ErrorKind::Solver => (SimulationError::new_err(text), "solver"),
+    };
+    let attrs = || -> PyResult<Vec<(&str, Py<PyAny>)>> {
+        Ok(vec![
+            ("file", e.file.clone().into_pyobject(py)?.unbind()),
+            ("line", e.line.into_pyobject(py)?.unbind()),
+            ("element", e.element.clone().into_pyobject(py)?.unbind()),
+            ("key", e.key.clone().into_pyobject(py)?.unbind()),
+            ("time", e.time.into_pyobject(py)?.unbind()),
+            ("kind", kind.into_pyobject(py)?.into_any().unbind()),
+            (
+                "message",
+                e.message.clone().into_pyobject(py)?.into_any().unbind(),
+            ),
+        ])
+    };
+    match attrs().and_then(|a| set_attrs(&err, py, &a)) {
+        Ok(()) => err,
+        Err(setattr_err) => setattr_err,
+    }
+}
+
+fn internal_error(py: Python<'_>, file: Option<&str>, message: &str) -> PyErr {
+    let err = SimulationError::new_err(message.to_string());
+    let attrs = || -> PyResult<Vec<(&str, Py<PyAny>)>> {
+        Ok(vec![
+            ("file", file.into_pyobject(py)?.unbind()),
+            ("kind", "internal".into_pyobject(py)?.into_any().unbind()),
+            ("message", message.into_pyobject(py)?.into_any().unbind()),
+        ])
+    };
+    match attrs().and_then(|a| set_attrs(&err, py, &a)) {
+        Ok(()) => err,
+        Err(setattr_err) => setattr_err,
+    }
+}
+
+/// Checks the shape the Python layer relies on, so that a core bug shows as a clear error
+/// instead of a confusing one later.
+fn check_result(r: &dfc::SimResult) -> Result<(), String> {
+    if r.names.len() != r.columns.len() {
+        return Err(format!(
+            "{} column names but {} columns",
+            r.names.len(),
+            r.columns.len()
+        ));
+    }
+    if r.names.first().map(String::as_str) != Some("time") {
+        return Err("the first result column is not 'time'".to_string());
+    }
+    let rows = r.columns[0].len();
+    let mut seen = HashSet::new();
+    for (name, col) in r.names.iter().zip(&r.columns) {
+        if !seen.insert(name.as_str()) {
+            return Err(format!("result column '{name}' appears twice"));
+        }
+        if col.len() != rows {
+            return Err(format!(
+                "result column '{name}' has {} rows, 'time' has {rows}",
+                col.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn pairs_to_dict<'py>(py: Python<'py>, pairs: &[(&str, f64)]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in pairs {
+        d.set_item(*k, *v)?;
+    }
+    Ok(d)
+}
+
+/// Converts a run into a plain dict; the columns move into NumPy arrays without a copy.
+fn result_to_dict<'py>(py: Python<'py>, r: dfc::SimResult) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("stats", pairs_to_dict(py, &r.stats.to_pairs())?)?;
+    out.set_item("energy", pairs_to_dict(py, &r.energy.to_pairs())?)?;
+    let events = PyList::empty(py);
+    for ev in &r.events {
+        let d = PyDict::new(py);
+        d.set_item("time", ev.time)?;
+        d.set_item("kind", &ev.kind)?;
+        d.set_item("description", &ev.description)?;
+        events.append(d)?;
+    }
+    out.set_item("events", events)?;
+    let columns = PyDict::new(py);
+    for (name, col) in r.names.iter().zip(r.columns) {
+        columns.set_item(name, col.into_pyarray(py))?;
+    }
+    out.set_item("names", r.names)?;
+    out.set_item("columns", columns)?;
+    Ok(out)
+}
+
+/// A compiled drivefeel model. Immutable; `simulate()` may be called any number of times,
+/// also from several Python threads at once (the GIL is released while it runs).
+#[pyclass(module = "drivefeel._core", name = "Model", frozen)]
+struct PyModel {
+    inner: dfc::Model,
+    file: Option<String>,
+}
+
+#[pymethods]
+impl PyModel {
+    /// Read and compile a model file. Raises ModelError.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let file = path.display().to_string();
+        let inner = call_core(py, "loading the model", Some(&file), || {
+            dfc::Model::from_file(&path)
+        })?;
+        Ok(PyModel {
+            inner,
+            file: Some(file),
+        })
+    }
+
+    /// Compile a model from TOML text; `file` names it in error messages. Raises ModelError.
+    #[staticmethod]
+    #[pyo3(signature = (text, file = "<string>".to_string()))]
+    fn from_str(py: Python<'_>, text: String, file: String) -> PyResult<Self> {
+        let inner = call_core(py, "loading the model", Some(&file), || {
+            dfc::Model::from_str(&text, &file)
+        })?;
+        Ok(PyModel {
+            inner,
+            file: Some(file),
+        })
+    }
+
+    /// The model name (`[model] name`).
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    /// The file the model was loaded from (or the label given to `from_str`).
+    #[getter]
+    fn file(&self) -> Option<&str> {
+        self.file.as_deref()
+    }
+
+    /// Run the model from its start to its stop time. Returns a dict with `names` (list, "time"
+    /// first), `columns` (dict name -> 1-D float64 array, in `names` order), `stats` and
+    /// `energy` (dicts name -> float) and `events` (list of dicts with time, kind,
+    /// description). Raises SimulationError.
+    fn simulate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let file = self.file.as_deref();
+        let result = call_core(py, "simulating", file, || self.inner.simulate())?;
+        if let Err(problem) = check_result(&result) {
+            return Err(internal_error(
+                py,
+                file,
+                &format!(
+                    "internal error: drivefeel-core returned an inconsistent result: {problem}. \
+                     This is a bug in drivefeel; please report it together with the model file."
+                ),
+            ));
+        }
+        result_to_dict(py, result)
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.file {
+            Some(f) => format!(
+                "<drivefeel._core.Model {:?} from {:?}>",
+                self.inner.name(),
+                f
+            ),
+            None => format!("<drivefeel._core.Model {:?}>", self.inner.name()),
+        }
+    }
+}
+
+/// Test hook: panics inside the same guard as every call into the core, so that the tests can
+/// check that a panic arrives in Python as a `SimulationError` (never as a crash or a
+/// `PanicException`).
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
+    call_core(
+        py,
+        "running the panic test hook",
+        None,
+        || -> dfc::Result<()> { panic!("deliberate panic from drivefeel._core._panic_for_tests") },
+    )
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<PyModel>()?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
+    for ty in [
+        py.get_type::<ModelError>(),
+        py.get_type::<SimulationError>(),
+    ] {
+        // Class-level defaults, so that instances raised from Python code have them too.
+        for attr in ERROR_ATTRS {
+            ty.setattr(attr, py.None())?;
+        }
+    }
+    m.add("ModelError", py.get_type::<ModelError>())?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

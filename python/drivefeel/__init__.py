@@ -1,0 +1,38 @@
+"""drivefeel: powertrain dynamics simulator.
+
+Rust simulates, Python analyses::
+
+    import drivefeel
+
+    model = drivefeel.load("examples/msl/CoupledClutches.toml")
+    result = model.simulate()
+    result["J1.w"]          # NumPy array, handed over from Rust without a copy
+    result.to_pandas()      # DataFrame, "time" first
+    result.plot("plot.png")
+"""
+
+from __future__ import annotations
+
+try:
+    from drivefeel import _core
+except ImportError as exc:  # pragma: no cover - only without a build
+    raise ImportError(
+        "drivefeel's compiled core (drivefeel._core) is not built or does not match this "
+        "Python; run `bash scripts/setup.sh` in the repository (or `pip install .`)"
+    ) from exc
+
+from drivefeel._core import ModelError, SimulationError
+from drivefeel.model import Model, load, loads
+from drivefeel.result import Result
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "Model",
+    "ModelError",
+    "Result",
+    "SimulationError",
+    "__version__",
+    "load",
+    "loads",
+]

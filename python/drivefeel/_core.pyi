@@ -1,0 +1,40 @@
+"""Type stubs for the compiled module drivefeel._core (crates/drivefeel-py)."""
+
+from os import PathLike
+from typing import Any
+
+__version__: str
+
+class ModelError(ValueError):
+    file: str | None
+    line: int | None
+    element: str | None
+    key: str | None
+    time: float | None
+    kind: str | None
+    message: str | None
+
+class SimulationError(RuntimeError):
+    file: str | None
+    line: int | None
+    element: str | None
+    key: str | None
+    time: float | None
+    kind: str | None
+    message: str | None
+
+class Model:
+    @staticmethod
+    def load(path: str | PathLike[str]) -> Model: ...
+    @staticmethod
+    def from_str(text: str, file: str = "<string>") -> Model: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def file(self) -> str | None: ...
+    def simulate(self) -> dict[str, Any]:
+        """{"names": list[str], "columns": dict[str, NDArray[float64]], "stats": dict[str, float],
+        "energy": dict[str, float], "events": list[dict[str, Any]]}"""
+
+def _panic_for_tests() -> None:
+    """Test hook: raises the SimulationError that a panic in the core turns into."""

@@ -1,0 +1,212 @@
+"""The `drivefeel` command line: a thin layer over the Python API.
+
+Each subcommand is one `_add_<name>` function that registers its parser and sets `func`; add
+new ones (compare, modes, calibrate-tc, ...) to `SUBCOMMANDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import drivefeel
+from drivefeel import ModelError, SimulationError
+
+EXIT_OK = 0
+EXIT_FAILURE = 1  # could not write the output
+EXIT_MODEL = 2  # bad model, failed simulation, or bad command line (argparse uses 2 too)
+
+PLOT_FORMATS = ("png", "svg")
+
+Writer = Callable[[Path], object]
+
+
+def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "run",
+        help="simulate one model file and write its results",
+        description=(
+            "Load MODEL.toml, simulate it from its start to its stop time, and write into "
+            "OUTDIR:\n"
+            "  result.csv     every result column, 'time' first, full float precision\n"
+            "  summary.json   model name and file, row count, solver statistics, energy audit,\n"
+            "                 event list, wall time of load and simulate (s)\n"
+            "  plot.png       one subplot per quantity family (or plot.svg, see --format)\n"
+            "\n"
+            "The model is simulated completely before anything is written: a bad model or a\n"
+            "failed simulation leaves no output directory and no partial result. The files\n"
+            "are written to a temporary directory first and then moved into OUTDIR; the files\n"
+            "of an earlier run in OUTDIR are replaced."
+        ),
+        epilog=(
+            "exit status: 0 success; 2 the model is invalid or the simulation failed (the\n"
+            "message names the file, line, element and key) or the command line is wrong;\n"
+            "1 the results could not be written."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("model", metavar="MODEL.toml", type=Path, help="the model file to simulate")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="OUTDIR",
+        type=Path,
+        required=True,
+        help="directory to write result.csv, summary.json and the plot into; it is created "
+        "(with missing parents) if it does not exist",
+    )
+    p.add_argument(
+        "--no-plot",
+        action="store_true",
+        help="do not write the plot (and do not load matplotlib)",
+    )
+    p.add_argument(
+        "--format",
+        choices=PLOT_FORMATS,
+        default="png",
+        help="file format of the plot: png (default) or svg",
+    )
+    p.set_defaults(func=cmd_run)
+
+
+SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (
+    _add_run,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drivefeel",
+        description="drivefeel: powertrain dynamics simulator.",
+    )
+    parser.add_argument("--version", action="version", version=f"drivefeel {drivefeel.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `drivefeel` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ModelError, SimulationError) as e:
+        # The message already names the file, line, element, key (and time): no traceback.
+        print(str(e), file=sys.stderr)
+        return EXIT_MODEL
+    except KeyboardInterrupt:
+        print("drivefeel: interrupted", file=sys.stderr)
+        return 130
+
+
+# run ---------------------------------------------------------------------------------------
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    outdir: Path = args.output
+    if outdir.exists() and not outdir.is_dir():
+        print(f"drivefeel run: error: {outdir} exists and is not a directory", file=sys.stderr)
+        return EXIT_MODEL
+
+    t0 = time.perf_counter()
+    model = drivefeel.load(args.model)
+    t1 = time.perf_counter()
+    result = model.simulate()
+    t2 = time.perf_counter()
+
+    summary = {
+        "model": model.name,
+        "file": str(args.model),
+        "rows": result.rows,
+        "columns": result.names,
+        "wall_time_s": {"load": t1 - t0, "simulate": t2 - t1},
+        "solver": result.stats,
+        "energy": result.energy,
+        "events": result.events,
+        "drivefeel_version": drivefeel.__version__,
+    }
+    writers: dict[str, Writer] = {
+        "result.csv": result.to_csv,
+        "summary.json": lambda p: _write_json(p, summary),
+    }
+    if not args.no_plot:
+        writers[f"plot.{args.format}"] = result.plot
+    stale = [f"plot.{fmt}" for fmt in PLOT_FORMATS]
+
+    try:
+        publish(outdir, writers, stale=stale)
+    except OSError as e:
+        print(f"drivefeel run: error: cannot write the results to {outdir}: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+
+    print(
+        f"{model.name}: {result.rows} rows x {len(result) - 1} columns, "
+        f"{len(result.events)} events; load {_ms(t1 - t0)}, simulate {_ms(t2 - t1)}"
+    )
+    print(f"wrote {', '.join(str(outdir / n) for n in writers)}")
+    return EXIT_OK
+
+
+def publish(outdir: Path, writers: dict[str, Writer], stale: Sequence[str] = ()) -> None:
+    """Write every file into a temporary directory beside `outdir`, then move them in: a new
+    `outdir` appears whole (one rename); in an existing one each file is replaced atomically,
+    and the `stale` files that this run did not write are removed. On any failure nothing is
+    left behind but what `outdir` held before."""
+    parent = outdir.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.", suffix=".tmp", dir=parent))
+    try:
+        for name, write in writers.items():
+            write(tmp / name)
+        if not outdir.exists():
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private
+            os.rename(tmp, outdir)
+            return
+        for name in writers:
+            os.replace(tmp / name, outdir / name)
+        for name in stale:
+            if name not in writers:
+                (outdir / name).unlink(missing_ok=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _write_json(path: Path, data: Any) -> None:
+    with path.open("w", encoding="utf-8") as f:
+        json.dump(_finite(data), f, indent=2, allow_nan=False)
+        f.write("\n")
+
+
+def _finite(x: Any) -> Any:
+    """JSON has no NaN or infinity: write them as null."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

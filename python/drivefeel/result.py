@@ -1,0 +1,158 @@
+"""What a simulation returns: NumPy columns, solver statistics, energy audit and events."""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+Column = npt.NDArray[np.float64]
+
+
+class Result(Mapping[str, Column]):
+    """The result of one run: a read-only mapping from column name to a 1-D float64 NumPy array.
+
+    Columns are named `<element>.<quantity>` (for example `J1.w`, `clutch1.tau`), "time" first.
+    Rows hold the output grid plus both sides of every event, so `time` may repeat at events.
+    The arrays are the buffers the simulator filled, handed over without a copy.
+    """
+
+    __slots__ = ("_columns", "_energy", "_events", "_file", "_model_name", "_names", "_stats")
+
+    def __init__(
+        self,
+        raw: Mapping[str, Any],
+        model_name: str | None = None,
+        file: str | None = None,
+    ) -> None:
+        self._names: tuple[str, ...] = tuple(raw["names"])
+        columns: Mapping[str, Column] = raw["columns"]
+        self._columns: dict[str, Column] = {n: columns[n] for n in self._names}
+        self._stats: dict[str, int | float] = {
+            k: _count_or_float(v) for k, v in raw["stats"].items()
+        }
+        self._energy: dict[str, float] = dict(raw["energy"])
+        self._events: list[dict[str, Any]] = [dict(e) for e in raw["events"]]
+        self._model_name = model_name
+        self._file = file
+
+    # Mapping interface ---------------------------------------------------------------------
+
+    def __getitem__(self, name: str) -> Column:
+        try:
+            return self._columns[name]
+        except KeyError:
+            close = difflib.get_close_matches(name, self._names, n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
+            raise KeyError(f"no result column {name!r}{hint}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._columns
+
+    # Data ------------------------------------------------------------------------------------
+
+    @property
+    def names(self) -> list[str]:
+        """Column names, "time" first."""
+        return list(self._names)
+
+    @property
+    def time(self) -> Column:
+        """The time column (s)."""
+        return self._columns["time"]
+
+    @property
+    def rows(self) -> int:
+        """Number of rows (output points, both sides of every event included)."""
+        return len(self._columns["time"])
+
+    @property
+    def columns(self) -> dict[str, Column]:
+        """All columns by name, in result order (a new dict of the same arrays)."""
+        return dict(self._columns)
+
+    @property
+    def stats(self) -> dict[str, int | float]:
+        """Solver statistics (steps, error test failures, Jacobians, events, ...)."""
+        return dict(self._stats)
+
+    @property
+    def energy(self) -> dict[str, float]:
+        """Energy audit of the run (J), including the balance residual."""
+        return dict(self._energy)
+
+    @property
+    def events(self) -> list[dict[str, Any]]:
+        """Event log: dicts with `time`, `kind` ("initial", "time" or "state") and
+        `description`."""
+        return [dict(e) for e in self._events]
+
+    @property
+    def model_name(self) -> str | None:
+        return self._model_name
+
+    @property
+    def file(self) -> str | None:
+        return self._file
+
+    # Conversions -----------------------------------------------------------------------------
+
+    def to_pandas(self) -> pd.DataFrame:
+        """A DataFrame with one column per result column, "time" first. The columns share the
+        result's buffers where pandas allows it (no copy)."""
+        import pandas as pd
+
+        return pd.DataFrame(self._columns, columns=list(self._names), copy=False)
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write all columns as CSV: a header of names ("time" first), then one row per output
+        point, each number at full precision in Python's shortest round-trip form (`repr`)."""
+        p = Path(path)
+        cols = [map(float.__repr__, self._columns[n].tolist()) for n in self._names]
+        with p.open("w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(self._names)
+            w.writerows(zip(*cols, strict=True))
+        return p
+
+    def plot(
+        self,
+        path: str | os.PathLike[str] | None = None,
+        columns: Sequence[str] | None = None,
+    ) -> Figure:
+        """Plot columns against time, one subplot per quantity family (speeds `*.w`, torques
+        `*.tau`, modes `*.mode`, angles `*.phi*`, ...). `columns` selects the columns (default:
+        all). With `path`, the figure is also saved; the format follows the suffix (.png,
+        .svg, .pdf). Returns the matplotlib Figure."""
+        from drivefeel.plotting import plot_result
+
+        return plot_result(self, path=path, columns=columns)
+
+    def __repr__(self) -> str:
+        name = f" {self._model_name!r}" if self._model_name else ""
+        return (
+            f"<drivefeel.Result{name}: {self.rows} rows x {len(self._names)} columns, "
+            f"{len(self._events)} events>"
+        )
+
+
+def _count_or_float(v: float) -> int | float:
+    """Solver statistics are counts; the core hands them over as floats."""
+    f = float(v)
+    return int(f) if f.is_integer() else f

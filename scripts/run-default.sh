@@ -1,0 +1,6 @@
+#!/usr/bin/env bash
+# Set up (if needed) and simulate the default example into out/.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+bash scripts/setup.sh
+.venv/bin/drivefeel run examples/msl/CoupledClutches.toml -o out "$@"

@@ -1,0 +1,154 @@
+"""Tests of the `drivefeel` command line that do not depend on the physics."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drivefeel import cli
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "examples" / "msl" / "CoupledClutches.toml"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run_cli(*args: str | os.PathLike[str]) -> subprocess.CompletedProcess[str]:
+    """The real command, in a fresh interpreter (exit status, stdout and stderr as a user sees
+    them)."""
+    return subprocess.run(
+        [sys.executable, "-m", "drivefeel", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+    )
+
+
+@pytest.fixture()
+def malformed(tmp_path: Path) -> Path:
+    path = tmp_path / "malformed.toml"
+    path.write_text('[model]\nname = "m"\n\n[simulation\nstop_time = 1\n')
+    return path
+
+
+def test_console_script_is_installed() -> None:
+    script = Path(sys.executable).parent / "drivefeel"
+    assert script.exists(), "the console script `drivefeel` is not installed in this venv"
+    out = subprocess.run([script, "--version"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    assert out.stdout.startswith("drivefeel ")
+
+
+def test_run_help_lists_every_option() -> None:
+    out = run_cli("run", "--help")
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    for word in ("MODEL.toml", "-o OUTDIR", "--output", "--no-plot", "--format", "png", "svg"):
+        assert word in text, word
+    for name in ("result.csv", "summary.json", "plot.png", "exit status"):
+        assert name in text, name
+
+
+def test_top_level_help_lists_run() -> None:
+    out = run_cli("--help")
+    assert out.returncode == 0
+    assert "run" in out.stdout
+
+
+def test_malformed_model_exits_2_and_writes_nothing(malformed: Path, tmp_path: Path) -> None:
+    outdir = tmp_path / "out"
+    before = set(tmp_path.iterdir())
+    out = run_cli("run", malformed, "-o", outdir)
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+    assert f"{malformed}:4:" in out.stderr
+    assert out.stdout == ""
+    assert not outdir.exists()
+    assert set(tmp_path.iterdir()) == before  # no temporary directory left behind either
+
+
+def test_missing_model_exits_2(tmp_path: Path) -> None:
+    outdir = tmp_path / "deep" / "out"
+    code = cli.main(["run", str(tmp_path / "missing.toml"), "-o", str(outdir)])
+    assert code == 2
+    assert not (tmp_path / "deep").exists()
+
+
+def test_invalid_model_message_names_the_place(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    model = tmp_path / "invalid.toml"
+    model.write_text(
+        '[model]\nname = "bad"\n\n[simulation]\nstop_time = 1.0\noutput_interval = 0.01\n\n'
+        '[[element]]\ntype = "Inertia"\nname = "J1"\nJ = "heavy"\n'
+    )
+    code = cli.main(["run", str(model), "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert str(model) in err
+    assert "J1" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_output_path_that_is_a_file_exits_2(tmp_path: Path) -> None:
+    target = tmp_path / "taken"
+    target.write_text("not a directory")
+    assert cli.main(["run", str(EXAMPLE), "-o", str(target)]) == 2
+    assert target.read_text() == "not a directory"
+
+
+def test_bad_format_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        cli.main(["run", str(EXAMPLE), "-o", "x", "--format", "gif"])
+    assert info.value.code == 2
+    assert "--format" in capsys.readouterr().err
+
+
+def test_run_writes_csv_summary_and_plot(tmp_path: Path) -> None:
+    outdir = tmp_path / "runs" / "cc"
+    out = run_cli("run", EXAMPLE, "-o", outdir)
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in outdir.iterdir()) == ["plot.png", "result.csv", "summary.json"]
+    assert sorted(p.name for p in outdir.parent.iterdir()) == ["cc"]  # no temp dir left
+
+    with (outdir / "result.csv").open(newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], rows[1:]
+    assert header[0] == "time"
+
+    summary = json.loads((outdir / "summary.json").read_text())
+    assert summary["model"] == "CoupledClutches"
+    assert summary["file"] == str(EXAMPLE)
+    assert summary["rows"] == len(data)
+    assert summary["columns"] == header
+    assert set(summary["wall_time_s"]) == {"load", "simulate"}
+    assert all(v >= 0 for v in summary["wall_time_s"].values())
+    assert "steps" in summary["solver"]
+    assert "relative_residual" in summary["energy"]
+    assert isinstance(summary["events"], list)
+    for ev in summary["events"]:
+        assert set(ev) == {"time", "kind", "description"}
+
+    assert (outdir / "plot.png").read_bytes()[:8] == PNG_MAGIC
+    assert oct(outdir.stat().st_mode & 0o777) != oct(0o700)  # not left private by mkdtemp
+
+
+def test_rerun_replaces_outputs_and_keeps_other_files(tmp_path: Path) -> None:
+    outdir = tmp_path / "out"
+    assert cli.main(["run", str(EXAMPLE), "-o", str(outdir), "--format", "svg"]) == 0
+    assert b"<svg" in (outdir / "plot.svg").read_bytes()[:400]
+    (outdir / "notes.txt").write_text("mine")
+    (outdir / "result.csv").write_text("stale")
+
+    assert cli.main(["run", str(EXAMPLE), "-o", str(outdir), "--no-plot"]) == 0
+    names = sorted(p.name for p in outdir.iterdir())
+    assert names == ["notes.txt", "result.csv", "summary.json"]  # stale plot removed
+    assert (outdir / "result.csv").read_text().startswith("time,")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
