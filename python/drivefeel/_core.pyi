@@ -32,7 +32,15 @@ class Model:
     def name(self) -> str: ...
     @property
     def file(self) -> str | None: ...
-    def simulate(self) -> dict[str, Any]:
+    def simulate(
+        self,
+        *,
+        rtol: float | None = None,
+        atol: float | None = None,
+        stop_time: float | None = None,
+        output_interval: float | None = None,
+        energy_audit: bool | None = None,
+    ) -> dict[str, Any]:
         """{"names": list[str], "columns": dict[str, NDArray[float64]], "stats": dict[str, float],
         "energy": dict[str, float], "events": list[dict[str, Any]]}"""
 

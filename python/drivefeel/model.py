@@ -29,12 +29,29 @@ class Model:
         """The file the model was loaded from (None for a model made from text)."""
         return self._path
 
-    def simulate(self) -> Result:
+    def simulate(
+        self,
+        *,
+        rtol: float | None = None,
+        atol: float | None = None,
+        stop_time: float | None = None,
+        output_interval: float | None = None,
+        energy_audit: bool | None = None,
+    ) -> Result:
         """Run the model from its start to its stop time.
 
-        Raises `drivefeel.SimulationError` when the integration or the event iteration fails.
+        The keyword arguments override the model file's `[simulation]` settings for this run
+        only; None keeps the file's value. Raises `drivefeel.SimulationError` when the
+        integration or the event iteration fails, and `drivefeel.ModelError` for an invalid
+        override (naming it as the key).
         """
-        raw = self._inner.simulate()
+        raw = self._inner.simulate(
+            rtol=rtol,
+            atol=atol,
+            stop_time=stop_time,
+            output_interval=output_interval,
+            energy_audit=energy_audit,
+        )
         return Result(raw, model_name=self.name, file=self._inner.file)
 
     def __repr__(self) -> str:

@@ -238,6 +238,25 @@ def test_simulate_twice_and_from_threads(model: drivefeel.Model, result: Result)
         np.testing.assert_array_equal(r["J1.w"], result["J1.w"])
 
 
+def test_simulate_overrides_settings_for_one_run(model: drivefeel.Model, result: Result) -> None:
+    t_end = float(result.time[-1])
+    short = model.simulate(stop_time=t_end / 2, output_interval=0.01)
+    assert short.names == result.names
+    assert short.time[-1] == pytest.approx(t_end / 2)
+    assert short.rows < result.rows
+    # the model itself is unchanged
+    again = model.simulate()
+    np.testing.assert_array_equal(again.time, result.time)
+
+
+def test_invalid_override_is_a_model_error(model: drivefeel.Model) -> None:
+    with pytest.raises(ModelError) as info:
+        model.simulate(rtol=-1.0)
+    assert info.value.key == "rtol"
+    with pytest.raises(TypeError):
+        model.simulate(1e-6)  # type: ignore[misc]  # keyword-only
+
+
 def test_to_pandas_time_first_and_shares_memory(result: Result) -> None:
     df = result.to_pandas()
     assert list(df.columns) == result.names

@@ -146,8 +146,8 @@ CASES: dict[str, Case] = {
     )
 }
 
-# The energy audit is asserted for the stick-slip cases; the report lists it for every case.
-ENERGY_CASES = ("CoupledClutches", "OneWayClutch", "OneWayClutchDisengaged", "Brake")
+# Energy residual per case at the audit tolerance (filled by test_energy_audit, for the report).
+ENERGY_RESULTS: dict[str, float] = {}
 
 # Model files that deviate from rtol 1e-6, with the reason in the file.
 RTOL = {"ElasticBearing": 1e-7}
@@ -409,11 +409,28 @@ def test_mode_events(name: str) -> None:
     assert not problems, f"{name} mode events: " + " | ".join(problems)
 
 
-@pytest.mark.parametrize("name", ENERGY_CASES)
+# The audit's residual is integration error (the bookkeeping is exact: it converges to 0 with
+# the tolerance), about 1e-6..1e-5 of the throughput at the files' rtol 1e-6. It is asserted at
+# rtol 1e-8, atol 1e-12, where every case must close to ENERGY_TOL, and it must shrink from the
+# file's tolerance to the tight one.
+AUDIT_RTOL = 1e-8
+AUDIT_ATOL = 1e-12
+
+
+@pytest.mark.parametrize("name", list(CASES))
 def test_energy_audit(name: str) -> None:
-    r = simulate(name)
-    residual = float(r.energy["relative_residual"])
-    assert residual < ENERGY_TOL, f"{name}: energy relative residual {residual:.3g} >= {ENERGY_TOL}"
+    model = drivefeel.load(CASES[name].model_file)
+    tight = model.simulate(rtol=AUDIT_RTOL, atol=AUDIT_ATOL)
+    residual = float(tight.energy["relative_residual"])
+    ENERGY_RESULTS[name] = residual
+    assert residual < ENERGY_TOL, (
+        f"{name}: energy relative residual {residual:.3g} >= {ENERGY_TOL} at rtol {AUDIT_RTOL}"
+    )
+    loose = float(simulate(name).energy["relative_residual"])
+    assert residual <= loose or residual < 1e-9, (
+        f"{name}: residual {residual:.3g} at rtol {AUDIT_RTOL} is not below {loose:.3g} at the "
+        "file's tolerance: it does not behave as integration error"
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -421,8 +438,13 @@ def test_energy_audit(name: str) -> None:
 
 
 def test_coupled_clutches_closed_form() -> None:
-    """Spec §4.1, phase 0 <= t < 0.7096 (clutch1 sliding backward, clutch2 from 0.4 s)."""
-    r = simulate("CoupledClutches")
+    """Spec §4.1, phase 0 <= t < 0.7096 (clutch1 sliding backward, clutch2 from 0.4 s).
+
+    A check of the model equations, so it runs at a tight tolerance (the accuracy at the file's
+    rtol 1e-6 is what the tube tests against the reference measure): 1e-6 rad/s absolute.
+    """
+    model = drivefeel.load(CASES["CoupledClutches"].model_file)
+    r = model.simulate(rtol=1e-10, atol=1e-12)
     t = np.asarray(r.time, dtype=float)
     m = t < 0.7096
     tm = t[m]
@@ -432,7 +454,7 @@ def test_coupled_clutches_closed_form() -> None:
         "J3.w": 10 * np.maximum(0.0, tm - 0.4),
         "J4.w": np.zeros_like(tm),  # clutch3 is free until 0.9 s
     }
-    atol = {"J1.w": 1e-4, "J2.w": 1e-4, "J3.w": 1e-4, "J4.w": 1e-8}
+    atol = {"J1.w": 1e-6, "J2.w": 1e-6, "J3.w": 1e-6, "J4.w": 1e-8}
     for sig, y in expect.items():
         err = np.abs(column(r, sig)[m] - y)
         k = int(np.argmax(err))
@@ -543,12 +565,14 @@ def _write_report() -> None:
             "",
             "## Energy audit",
             "",
-            f"| case | relative residual | asserted < {ENERGY_TOL} |",
+            f"| case | relative residual at the file's rtol | at rtol {AUDIT_RTOL} "
+            f"(asserted < {ENERGY_TOL}) |",
             "|---|---|---|",
         ]
         for case, r in RESULTS.items():
             res = float(r.energy["relative_residual"])
-            lines.append(f"| {case} | {res:.3g} | {'yes' if case in ENERGY_CASES else 'no'} |")
+            tight = ENERGY_RESULTS.get(case)
+            lines.append(f"| {case} | {res:.3g} | {'' if tight is None else f'{tight:.3g}'} |")
     if SIM_ERRORS:
         lines += ["", "## Simulation errors", "", "| case | error |", "|---|---|"]
         lines += [

@@ -238,13 +238,36 @@ impl PyModel {
         self.file.as_deref()
     }
 
-    /// Run the model from its start to its stop time. Returns a dict with `names` (list, "time"
-    /// first), `columns` (dict name -> 1-D float64 array, in `names` order), `stats` and
-    /// `energy` (dicts name -> float) and `events` (list of dicts with time, kind,
-    /// description). Raises SimulationError.
-    fn simulate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Run the model from its start to its stop time. The keyword arguments override the model
+    /// file's settings for this run (None keeps the file's value). Returns a dict with `names`
+    /// (list, "time" first), `columns` (dict name -> 1-D float64 array, in `names` order),
+    /// `stats` and `energy` (dicts name -> float) and `events` (list of dicts with time, kind,
+    /// description). Raises SimulationError, or ModelError for an invalid override.
+    #[pyo3(signature = (*, rtol = None, atol = None, stop_time = None, output_interval = None,
+                        energy_audit = None))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        rtol: Option<f64>,
+        atol: Option<f64>,
+        stop_time: Option<f64>,
+        output_interval: Option<f64>,
+        energy_audit: Option<bool>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        // `..Default` keeps this compiling when the core adds options.
+        #[allow(clippy::needless_update)]
+        let options = dfc::SimOptions {
+            rtol,
+            atol,
+            stop_time,
+            output_interval,
+            energy_audit,
+            ..Default::default()
+        };
         let file = self.file.as_deref();
-        let result = call_core(py, "simulating", file, || self.inner.simulate())?;
+        let result = call_core(py, "simulating", file, || {
+            self.inner.simulate_with(&options)
+        })?;
         if let Err(problem) = check_result(&result) {
             return Err(internal_error(
                 py,
