@@ -78,8 +78,40 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=cmd_run)
 
 
+def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="time whole runs of model files",
+        description=(
+            "Simulate each MODEL.toml REPEAT times (after one warm-up run) and print the\n"
+            "minimum, median and maximum wall time of `simulate` (the model is loaded once),\n"
+            "with the solver statistics of one run. Nothing is written. Record results in\n"
+            "BENCHMARKS.md with the machine and the date; the Rust-side benchmarks are\n"
+            "`cargo bench -p drivefeel-core`."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("models", metavar="MODEL.toml", type=Path, nargs="+", help="model files to time")
+    p.add_argument(
+        "-n",
+        "--repeat",
+        type=int,
+        default=20,
+        help="timed runs per model (default 20)",
+    )
+    p.add_argument(
+        "--output-interval",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="override the model's output interval (s), e.g. to time the dynamics alone",
+    )
+    p.set_defaults(func=cmd_bench)
+
+
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (
     _add_run,
+    _add_bench,
 )
 
 
@@ -157,6 +189,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# bench -------------------------------------------------------------------------------------
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    if args.repeat < 1:
+        print("drivefeel bench: error: --repeat must be >= 1", file=sys.stderr)
+        return EXIT_MODEL
+    for path in args.models:
+        model = drivefeel.load(path)
+        result = model.simulate(output_interval=args.output_interval)  # warm-up
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            model.simulate(output_interval=args.output_interval)
+            times.append(time.perf_counter() - t0)
+        times.sort()
+        st = result.stats
+        print(
+            f"{model.name or path}: min {_ms(times[0])}, median {_ms(times[len(times) // 2])}, "
+            f"max {_ms(times[-1])} over {args.repeat} runs; {result.rows} rows, "
+            f"{st.get('steps', 0)} steps, {st.get('jacobian_evaluations', 0)} Jacobians, "
+            f"{st.get('state_events', 0)} state and {st.get('time_events', 0)} time events"
+        )
+    return EXIT_OK
+
+
 def publish(outdir: Path, writers: dict[str, Writer], stale: Sequence[str] = ()) -> None:
     """Write every file into a temporary directory beside `outdir`, then move them in: a new
     `outdir` appears whole (one rename); in an existing one each file is replaced atomically,
@@ -205,7 +263,9 @@ def _finite(x: Any) -> Any:
 
 
 def _ms(seconds: float) -> str:
-    return f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s"
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.0f} us"
+    return f"{seconds * 1e3:.2f} ms" if seconds < 1 else f"{seconds:.2f} s"
 
 
 if __name__ == "__main__":

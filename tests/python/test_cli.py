@@ -152,3 +152,77 @@ def test_rerun_replaces_outputs_and_keeps_other_files(tmp_path: Path) -> None:
     assert names == ["notes.txt", "result.csv", "summary.json"]  # stale plot removed
     assert (outdir / "result.csv").read_text().startswith("time,")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_bench_times_a_model(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["bench", str(EXAMPLE), "-n", "2", "--output-interval", "0.1"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith("CoupledClutches: min "), line
+    assert "over 2 runs" in line and "steps" in line and "7 state" in line, line
+
+
+def test_bench_rejects_zero_repeats(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["bench", str(EXAMPLE), "-n", "0"]) == 2
+    assert "--repeat must be >= 1" in capsys.readouterr().err
+
+
+GOOD = EXAMPLE.read_text()
+
+# Each bad input of issue 2, made from the shipped example: (edit, words the message must hold).
+BAD_INPUTS = {
+    "unknown_type": (lambda s: s.replace('type = "Clutch"', 'type = "Klutch"', 1), "Klutch"),
+    "missing_parameter": (lambda s: s.replace("fn_max = 20.0\n", "", 1), "fn_max"),
+    "zero_inertia": (lambda s: s.replace("J = 1.0", "J = 0.0", 1), "must be > 0"),
+    "negative_inertia": (lambda s: s.replace("J = 1.0", "J = -1.0", 1), "must be > 0"),
+    "undefined_element": (
+        lambda s: s.replace(
+            '["clutch3.flange_b", "J4.flange_a"]', '["clutch3.flange_b", "J5.flange_a"]'
+        ),
+        "undefined element 'J5'",
+    ),
+    "undefined_flange": (
+        lambda s: s.replace(
+            '["clutch3.flange_b", "J4.flange_a"]', '["clutch3.flange_b", "J4.flange_c"]'
+        ),
+        "no flange 'flange_c'",
+    ),
+    "table_not_increasing": (
+        lambda s: s.replace("mu_pos = [[0.0, 0.5]]", "mu_pos = [[0.0, 0.5], [0.0, 0.4]]", 1),
+        "strictly increasing",
+    ),
+    "part_without_inertia": (
+        lambda s: (
+            s.replace(
+                '["clutch3.flange_b", "J4.flange_a"],',
+                '["clutch3.flange_b", "J4.flange_a"],\n  ["J4.flange_b", "extra.flange_a"],',
+            )
+            + '\n[[element]]\ntype = "Spring"\nname = "extra"\nc = 10.0\n'
+        ),
+        "no inertia",
+    ),
+    "signal_loop": (
+        lambda s: (
+            s
+            + '\n[[signal]]\ntype = "Gain"\nname = "loopA"\ninput = "loopB"\n'
+            + '\n[[signal]]\ntype = "Gain"\nname = "loopB"\ninput = "loopA"\n'
+        ),
+        "algebraic loop",
+    ),
+    "malformed_toml": (lambda s: s.replace("[simulation]", "[simulation", 1), "malformed TOML"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_bad_inputs_fail_cleanly(case: str, tmp_path: Path) -> None:
+    edit, words = BAD_INPUTS[case]
+    bad = edit(GOOD)
+    assert bad != GOOD, "the edit did not apply"
+    path = tmp_path / f"{case}.toml"
+    path.write_text(bad)
+    out_dir = tmp_path / "out"
+    out = run_cli("run", path, "-o", out_dir)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert words in out.stderr, out.stderr
+    assert f"{path}:" in out.stderr, "the message must start with file:line"
+    assert "Traceback" not in out.stderr and "panicked" not in out.stderr, out.stderr
+    assert not out_dir.exists(), "a bad model must leave no output directory"
