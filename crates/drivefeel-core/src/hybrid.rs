@@ -299,7 +299,9 @@ impl System {
     }
 
     /// The in-mode right-hand side. Fills `ws.sig`, `ws.lam` as by-products.
-    fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
+    /// Generalized forces `f` into `ws.f` and the derivatives of the element states into
+    /// `dy[n_u..]`: everything of the rhs but the mode's projection `u' = A f`.
+    fn forces(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
         let n = self.n_u;
         ws.signals(&self.signals, t, self.t_seg);
         ws.f.iter_mut().for_each(|x| *x = 0.0);
@@ -322,13 +324,26 @@ impl System {
                 fr.g.add_force(-tau, &mut ws.f);
             }
         }
-        // u' = A f
-        for (i, d) in dy[..n].iter_mut().enumerate() {
-            *d = 0.0;
-            for j in 0..n {
-                *d += self.a_mat[(i, j)] * ws.f[j];
+        ws.rhs_count += 1;
+    }
+
+    /// `out += A x`, skipping the zero entries of `x` (A is stored by columns).
+    fn add_a_times(&self, x: &[f64], out: &mut [f64]) {
+        for (j, &xj) in x.iter().enumerate() {
+            if xj != 0.0 {
+                for (o, a) in out.iter_mut().zip(self.a_mat.column(j).iter()) {
+                    *o += a * xj;
+                }
             }
         }
+    }
+
+    fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
+        let n = self.n_u;
+        self.forces(t, y, dy, ws);
+        // u' = A f
+        dy[..n].iter_mut().for_each(|d| *d = 0.0);
+        self.add_a_times(&ws.f, &mut dy[..n]);
         // lam = P' f
         for (k, &fi) in self.stuck.iter().enumerate() {
             let mut l = 0.0;
@@ -337,7 +352,6 @@ impl System {
             }
             ws.lam[fi] = l;
         }
-        ws.rhs_count += 1;
     }
 
     pub fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
@@ -346,22 +360,28 @@ impl System {
         self.eval(t, y, dy, ws);
     }
 
-    /// Finite-difference Jacobian-vector product `J v ~ (f(y + e v) - f(y)) / e`, with `f(y)`
-    /// cached across the column sweeps of one Jacobian.
+    /// Jacobian-vector product by finite differences of the forces:
+    /// `J v = [A df; dx'] / e` with `df = f(y + e v) - f(y)`. The base `f(y)` is cached across
+    /// the column sweep of one Jacobian, and `A df` skips the zeros of `df` (a unit column
+    /// touches only the elements on one DOF or state), so a dense Jacobian costs O(n^2), not
+    /// O(n^3).
     pub fn jac_mul(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) {
+        let n = self.n_u;
         let ws = &mut *self.ws.borrow_mut();
         let same = ws.has_base && ws.base_t == t && ws.base[..] == y[..];
         if !same {
+            // f0 = [forces | element state derivatives] at the base point
             let mut f0 = std::mem::take(&mut ws.f0);
-            self.eval(t, y, &mut f0, ws);
+            self.forces(t, y, &mut f0, ws);
+            f0[..n].copy_from_slice(&ws.f);
             ws.f0 = f0;
             ws.base.copy_from_slice(y);
             ws.base_t = t;
             ws.has_base = true;
         }
+        out.iter_mut().for_each(|x| *x = 0.0);
         let vn = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if vn == 0.0 {
-            out.iter_mut().for_each(|x| *x = 0.0);
             return;
         }
         let yn = y.iter().fold(0.0f64, |m, x| m.max(x.abs()));
@@ -371,10 +391,14 @@ impl System {
         }
         let yp = std::mem::take(&mut ws.yp);
         let mut f1 = std::mem::take(&mut ws.f1);
-        self.eval(t, &yp, &mut f1, ws);
-        for i in 0..out.len() {
+        self.forces(t, &yp, &mut f1, ws);
+        for ((d, fj), f0j) in f1[..n].iter_mut().zip(&ws.f).zip(&ws.f0[..n]) {
+            *d = (fj - f0j) / eps;
+        }
+        for i in n..out.len() {
             out[i] = (f1[i] - ws.f0[i]) / eps;
         }
+        self.add_a_times(&f1[..n], &mut out[..n]);
         ws.yp = yp;
         ws.f1 = f1;
     }

@@ -130,6 +130,12 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
         .build()
         .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
     problem.ode_options.max_number_timesteps = s.max_steps;
+    // Within a mode the rhs is nearly linear in the state, so its Jacobian hardly changes:
+    // refresh it every 200 steps or when the step size doubles (diffsol's defaults, 50 steps and
+    // 20 %, re-evaluate it about 3x as often for nothing). A mode change builds a fresh solver,
+    // with a fresh Jacobian, anyway. The Newton matrix still follows every step-size change.
+    problem.ode_options.update_rhs_jacobian_after_steps = 200;
+    problem.ode_options.threshold_to_update_rhs_jacobian = 1.0;
     let mut integ = Bdf::new(&problem)
         .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?;
 
