@@ -586,12 +586,18 @@ impl System {
         }
         let mut started = vec![false; nf];
         let mut iterations = 0;
+        let mut ke_loss = 0.0;
         loop {
             let stuck: Vec<usize> = (0..nf).filter(|&i| cand[i]).collect();
             for &i in &stuck {
                 self.frictions[i].mode = Mode::Stuck;
             }
             self.set_stuck(stuck.clone(), t)?;
+            // Project the velocities onto the candidate constraints before judging them: the
+            // torques are then those of the state the integrator restarts from, and an element
+            // released below starts from a slip of exactly 0 (to rounding). The projection is
+            // momentum-consistent; the kinetic energy it removes is dissipated.
+            ke_loss += self.project(y);
             let (lam, _) = self.lambdas(t, y);
             let mut worst: Option<(usize, f64, Mode)> = None;
             for &i in &stuck {
@@ -622,19 +628,6 @@ impl System {
                 return Err(self.unsettled(t, &started));
             }
         }
-        // Project the velocities onto the stuck constraints (momentum-consistent, removes the
-        // residual slip of the root location); the kinetic energy lost is dissipated.
-        let mut ke_loss = 0.0;
-        if !self.stuck.is_empty() {
-            let ke0 = self.kinetic_energy(&y[..n]);
-            let gu = &self.g_stuck * nalgebra::DVector::from_column_slice(&y[..n]);
-            // u -= W G' S^-1 G u = P G u
-            let du = &self.proj * gu;
-            for j in 0..n {
-                y[j] -= du[j];
-            }
-            ke_loss = ke0 - self.kinetic_energy(&y[..n]);
-        }
         let mut changes = Vec::new();
         for (i, fr) in self.frictions.iter().enumerate() {
             let code = fr.mode_code(&sig);
@@ -643,6 +636,22 @@ impl System {
             }
         }
         Ok(EventOutcome { changes, ke_loss })
+    }
+
+    /// `u <- u - P G u`: the nearest velocities (in the kinetic-energy metric) that satisfy the
+    /// stuck constraints. Returns the kinetic energy removed.
+    fn project(&self, y: &mut [f64]) -> f64 {
+        let n = self.n_u;
+        if self.stuck.is_empty() {
+            return 0.0;
+        }
+        let ke0 = self.kinetic_energy(&y[..n]);
+        let gu = &self.g_stuck * nalgebra::DVector::from_column_slice(&y[..n]);
+        let du = &self.proj * gu;
+        for (yj, d) in y[..n].iter_mut().zip(du.iter()) {
+            *yj -= d;
+        }
+        ke0 - self.kinetic_energy(&y[..n])
     }
 
     fn unsettled(&self, t: f64, started: &[bool]) -> Error {

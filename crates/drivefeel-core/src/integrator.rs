@@ -30,8 +30,9 @@ pub trait Integrator {
     fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String>;
     /// Move the state back to a root inside the last step.
     fn move_back(&mut self, t: f64) -> Result<(), String>;
-    /// Replace the state at `t()` and restart at order 1 with a fresh step size.
-    fn restart(&mut self, y: &[f64], dy: &[f64]) -> Result<(), String>;
+    /// Replace the state, at time `t` (the event instant), and restart at order 1 with a fresh
+    /// step size.
+    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String>;
     fn stats(&self) -> SolverStats;
 }
 
@@ -140,12 +141,13 @@ where
     fn move_back(&mut self, t: f64) -> Result<(), String> {
         self.s_mut().state_mut_back(t).map_err(|e| e.to_string())
     }
-    fn restart(&mut self, y: &[f64], dy: &[f64]) -> Result<(), String> {
+    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String> {
         let old = self.solver.take().expect("solver present between calls");
         add_stats(&mut self.done, old.get_statistics());
         let mut st = old.into_state();
         {
             let mut m = st.as_mut();
+            *m.t = t;
             copy_in(y, m.y);
             copy_in(dy, m.dy);
             m.set_step_size(

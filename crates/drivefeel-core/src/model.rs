@@ -201,6 +201,14 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
     }
     for f in frs.iter_mut() {
         f.bind(&network);
+        if f.g.idx.is_empty() {
+            let e = Error::model(
+                "its two sides are on the same body or both fixed, so it can never slip: connect its flanges to different bodies",
+            )
+            .with_file(file)
+            .with_element(&f.name);
+            return Err(locate(e, &elem_lines));
+        }
     }
     let u0 = initial_speeds(&els, network.n(), file).map_err(|e| locate(e, &elem_lines))?;
 

@@ -337,7 +337,11 @@ impl NetBuilder {
             })
             .collect();
         let chol = mass.clone().cholesky();
-        let Some(chol) = chol.filter(|c| c.l().diagonal().iter().all(|d| *d > 1e-150)) else {
+        let Some(chol) = chol.filter(|c| {
+            let d = c.l().diagonal();
+            let dmax = d.iter().fold(0.0f64, |m, x| m.max(*x));
+            d.iter().all(|x| *x > 1e-9 * dmax)
+        }) else {
             return Err(self.massless_error(&t, &m, &node_of, &mass));
         };
         let mass_inv = chol.inverse();
@@ -400,9 +404,12 @@ fn eliminate(mut c: DMatrix<f64>, m: &[f64]) -> DMatrix<f64> {
     let (rows, nn) = c.shape();
     let mut pivot_of_row: Vec<(usize, usize)> = Vec::new(); // (row, col)
     let mut is_pivot = vec![false; nn];
+    // A redundant constraint leaves rounding residue after elimination: judge a row by its
+    // size before elimination, not after.
+    let orig_max: Vec<f64> = (0..rows).map(|r| c.row(r).amax()).collect();
     for r in 0..rows {
         let rmax = c.row(r).amax();
-        if rmax == 0.0 {
+        if rmax <= 1e-12 * orig_max[r] {
             continue;
         }
         let tol = 1e-12 * rmax;
@@ -499,6 +506,22 @@ mod tests {
         let u = [3.0, 0.3]; // shaft, housing
         let expect = 0.3 + (3.0 - 0.3) / 3.0;
         assert!((r.dot(&u) - expect).abs() < 1e-15);
+    }
+
+    #[test]
+    fn redundant_consistent_constraint_removes_no_dof() {
+        // two gears of ratio 3 between the same shafts: one constraint is redundant
+        let mut b = NetBuilder::new("t");
+        let a = b.flange("A", "flange", Domain::Rotational, FlangeKind::Normal);
+        let c = b.flange("B", "flange", Domain::Rotational, FlangeKind::Normal);
+        b.add_mass(a, 1.0, "A");
+        b.add_mass(c, 2.0, "B");
+        b.constrain(vec![(a, 1.0), (c, -3.0)]);
+        b.constrain(vec![(a, 0.1), (c, -0.3)]);
+        let net = b.finish().unwrap();
+        assert_eq!(net.n(), 1);
+        let (ra, rb) = (net.row(a), net.row(c));
+        assert!((ra.dot(&[1.0]) - 3.0 * rb.dot(&[1.0])).abs() < 1e-15);
     }
 
     #[test]

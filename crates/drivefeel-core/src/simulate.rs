@@ -179,9 +179,14 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
         let next_ev = sys.borrow().signals.next_event(t_now);
         let t_stop = next_ev.map_or(t_end, |e| e.min(t_end));
         let is_time_event = next_ev.is_some_and(|e| e <= t_end);
-        integ
-            .set_stop_time(t_stop)
-            .map_err(|e| fail(t_now, e, &sys.borrow(), &y))?;
+        // A stop time within rounding of the current time cannot be set (diffsol refuses it):
+        // the event is due now.
+        let mut immediate = t_stop - t_now <= 1e-13 * tscale;
+        if !immediate {
+            integ
+                .set_stop_time(t_stop)
+                .map_err(|e| fail(t_now, e, &sys.borrow(), &y))?;
+        }
         loop {
             steps += 1;
             if steps > s.max_steps {
@@ -193,15 +198,19 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
                     &ybuf,
                 ));
             }
-            let outcome = integ.step().map_err(|e| {
-                integ.state(&mut ybuf);
-                fail(
-                    integ.t(),
-                    format!("integration failed: {e}"),
-                    &sys.borrow(),
-                    &ybuf,
-                )
-            })?;
+            let outcome = if std::mem::take(&mut immediate) {
+                StepOutcome::Stop
+            } else {
+                integ.step().map_err(|e| {
+                    integ.state(&mut ybuf);
+                    fail(
+                        integ.t(),
+                        format!("integration failed: {e}"),
+                        &sys.borrow(),
+                        &ybuf,
+                    )
+                })?
+            };
             let (t_ev, state_event) = match outcome {
                 StepOutcome::Internal => {
                     let tc = integ.t();
@@ -298,7 +307,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
             });
             sys.borrow().rhs(t_ev, &y, &mut dy);
             integ
-                .restart(&y, &dy)
+                .restart(t_ev, &y, &dy)
                 .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
             rec.push(&sys.borrow(), t_ev, &y, &quads.at_ta);
             if t_ev >= t_end - 1e-14 * tscale {

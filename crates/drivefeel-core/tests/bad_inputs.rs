@@ -298,3 +298,20 @@ fn garbage_never_panics() {
         assert!(r.is_ok(), "panic on prefix of length {cut}");
     }
 }
+
+#[test]
+fn friction_with_both_sides_on_one_body() {
+    let src = BASE.replace(
+        "[\"clutch.flange_b\", \"J2.flange_a\"],",
+        "[\"clutch.flange_b\", \"J1.flange_a\"],",
+    );
+    let e = fail(&src);
+    let msg = e.to_string();
+    assert!(msg.contains("can never slip"), "{msg}");
+    assert_eq!(e.element.as_deref(), Some("clutch"), "{msg}");
+    assert_eq!(
+        e.line,
+        Some(line_of(&src, "type = \"Clutch\"") - 1),
+        "{msg}"
+    );
+}
