@@ -1,8 +1,8 @@
 //! The hybrid system: network dynamics within a mode, root functions, and the event iteration
 //! that settles the friction modes (DESIGN.md, "Hybrid integration").
 //!
-//! State `y = [u | element states]`. Angles asked for as outputs and the energy audit are
-//! quadratures kept outside the integrator's state (see `simulate.rs`).
+//! State `y = [u | element states | angles asked for as outputs]`. The energy audit's
+//! integrals are quadratures kept outside the integrator's state (see `simulate.rs`).
 //! Within a mode with stuck rows `G` (the slip rows of stuck friction elements) and
 //! `W = M^-1`:
 //!
@@ -28,7 +28,7 @@ use std::cell::RefCell;
 pub enum OutputSrc {
     Element(usize, usize),
     Friction(usize, usize),
-    /// An integrated angle or position (a quadrature).
+    /// An integrated angle or position (an extra state, `d/dt = row . u`).
     Quad(usize),
     Signal(usize),
 }
@@ -72,6 +72,8 @@ pub struct System {
     fric_root_off: usize,
     n_roots_real: usize,
     probes: Vec<Row>,
+    probe_starts: Vec<f64>,
+    off_probe: usize,
     energy_audit: bool,
     mass: DMatrix<f64>,
     minv: DMatrix<f64>,
@@ -117,6 +119,8 @@ impl Clone for System {
             fric_root_off: self.fric_root_off,
             n_roots_real: self.n_roots_real,
             probes: self.probes.clone(),
+            probe_starts: self.probe_starts.clone(),
+            off_probe: self.off_probe,
             energy_audit: self.energy_audit,
             mass: self.mass.clone(),
             minv: self.minv.clone(),
@@ -146,6 +150,10 @@ impl System {
             roff += e.n_roots();
         }
         let fric_root_off = roff;
+        // integrated outputs (angles, positions) are states too: one interpolation per output
+        // row then gives them, and they cost the Newton system little
+        let off_probe = off;
+        off += p.probes.len();
         roff += 3 * p.frictions.len();
         let nf = p.frictions.len();
         let ns = p.signals.len();
@@ -160,6 +168,8 @@ impl System {
             fric_root_off,
             n_roots_real: roff,
             probes: p.probes.iter().map(|(r, _)| r.clone()).collect(),
+            probe_starts: p.probes.iter().map(|(_, s)| *s).collect(),
+            off_probe,
             energy_audit: p.energy_audit,
             a_mat: p.minv.clone(),
             proj: DMatrix::zeros(n_u, 0),
@@ -204,35 +214,26 @@ impl System {
             let o = self.elem_off[e];
             el.init_states(&mut y[o..o + el.n_states()]);
         }
+        y[self.off_probe..self.off_probe + self.probes.len()].copy_from_slice(&self.probe_starts);
         y
     }
 
-    /// Number of quadratures: integrated angles, then (dissipated, source work, |source work|).
-    pub fn n_probes(&self) -> usize {
-        self.probes.len()
-    }
-
+    /// Number of quadratures: (dissipated, source work, sum of |source work|).
     pub fn n_quad(&self) -> usize {
-        self.probes.len() + 3
+        3
     }
 
-    pub fn initial_quads(&self, probe_starts: &[f64]) -> Vec<f64> {
-        let mut q = vec![0.0; self.n_quad()];
-        q[..probe_starts.len()].copy_from_slice(probe_starts);
-        q
+    pub fn initial_quads(&self) -> Vec<f64> {
+        vec![0.0; 3]
     }
 
-    /// Integrands of the quadratures at `(t, y)`. They feed nothing back into the dynamics, so
-    /// they are integrated outside the BDF state, by Gauss-Legendre on its dense output.
-    pub fn quad_rates(&self, t: f64, y: &[f64], q: &mut [f64], probes_only: bool) {
+    /// Integrands of the energy quadratures at `(t, y)`. They feed nothing back into the
+    /// dynamics, so they are integrated outside the BDF state, by Gauss-Legendre on its dense
+    /// output.
+    pub fn quad_rates(&self, t: f64, y: &[f64], q: &mut [f64]) {
         let u = &y[..self.n_u];
-        let np = self.probes.len();
-        for (p, row) in self.probes.iter().enumerate() {
-            q[p] = row.dot(u);
-        }
-        if probes_only {
-            return;
-        }
+        let np = 0;
+
         let ws = &mut *self.ws.borrow_mut();
         ws.signals(&self.signals, t, self.t_seg);
         let (mut diss, mut src, mut src_abs) = (0.0, 0.0, 0.0);
@@ -286,16 +287,12 @@ impl System {
 
     /// (dissipated, source work, |source| work) so far, from the quadratures.
     pub fn energy_states(&self, q: &[f64]) -> Option<[f64; 3]> {
-        let o = self.probes.len();
+        let o = 0;
         self.energy_audit.then(|| [q[o], q[o + 1], q[o + 2]])
     }
 
     pub fn set_energy_audit(&mut self, on: bool) {
         self.energy_audit = on;
-    }
-
-    pub fn energy_slot(&self) -> usize {
-        self.probes.len()
     }
 
     /// The in-mode right-hand side. Fills `ws.sig`, `ws.lam` as by-products.
@@ -344,6 +341,9 @@ impl System {
         // u' = A f
         dy[..n].iter_mut().for_each(|d| *d = 0.0);
         self.add_a_times(&ws.f, &mut dy[..n]);
+        for (p, row) in self.probes.iter().enumerate() {
+            dy[self.off_probe + p] = row.dot(&y[..n]);
+        }
         // lam = P' f
         for (k, &fi) in self.stuck.iter().enumerate() {
             let mut l = 0.0;
@@ -399,6 +399,10 @@ impl System {
             out[i] = (f1[i] - ws.f0[i]) / eps;
         }
         self.add_a_times(&f1[..n], &mut out[..n]);
+        // integrated outputs: d(row . u)/dy v = row . v_u
+        for (p, row) in self.probes.iter().enumerate() {
+            out[self.off_probe + p] = row.dot(&v[..n]);
+        }
         ws.yp = yp;
         ws.f1 = f1;
     }
@@ -673,7 +677,7 @@ impl System {
     }
 
     /// Output values at `(t, y)`, appended to `out` in the order of `self.outputs`.
-    pub fn outputs_at(&self, t: f64, y: &[f64], quads: &[f64], out: &mut Vec<f64>) {
+    pub fn outputs_at(&self, t: f64, y: &[f64], out: &mut Vec<f64>) {
         let ws = &mut *self.ws.borrow_mut();
         ws.has_base = false;
         let mut dy = std::mem::take(&mut ws.dy);
@@ -703,7 +707,7 @@ impl System {
                     };
                     fr.output(q, v, a, tau, &ws.sig)
                 }
-                OutputSrc::Quad(k) => quads[k],
+                OutputSrc::Quad(k) => y[self.off_probe + k],
                 OutputSrc::Signal(s) => ws.sig[s],
             };
             out.push(v);

@@ -134,6 +134,6 @@ impl Model {
                 "the model was poisoned by an earlier panic",
             )
         })?;
-        simulate::run(template, &c.u0, &c.probe_starts, &settings).map_err(|e| e.with_file(&c.file))
+        simulate::run(template, &c.u0, &settings).map_err(|e| e.with_file(&c.file))
     }
 }

@@ -30,7 +30,6 @@ pub struct Compiled {
     /// between threads: the system holds its rhs workspace in a `RefCell`).
     pub system: std::sync::Mutex<System>,
     pub u0: Vec<f64>,
-    pub probe_starts: Vec<f64>,
 }
 
 const SECTIONS: &[&str] = &["model", "simulation", "network", "element", "signal"];
@@ -229,7 +228,6 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         })?;
         outputs.push((o, src));
     }
-    let probe_starts: Vec<f64> = probes.iter().map(|p| p.1).collect();
     let mut system = System::new(SystemParts {
         elements: els,
         frictions: frs,
@@ -248,7 +246,6 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         settings,
         system: std::sync::Mutex::new(system),
         u0,
-        probe_starts,
     })
 }
 

@@ -1,11 +1,12 @@
 //! The run loop: integrate within a mode, stop at time events and roots, settle the modes,
 //! restart; record outputs on the grid plus both sides of every event.
 //!
-//! Quadratures (angles asked for as outputs, the energy audit's dissipated energy and source
-//! work) feed nothing back into the dynamics. They are integrated outside the BDF state, by
-//! three-point Gauss-Legendre over each step on the integrator's dense output, which is exact
-//! for the interpolating polynomial (degree <= 5): as accurate as the solution itself, and
-//! without enlarging the Newton system.
+//! The energy audit's quadratures (dissipated energy, source work) feed nothing back into the
+//! dynamics. They are integrated outside the BDF state, by three-point Gauss-Legendre over each
+//! step on the integrator's dense output, which is exact for the interpolating polynomial
+//! (degree <= 5): as accurate as the solution itself, and auditing does not change the steps.
+//! Angles asked for as outputs are ordinary states (an output row then needs one
+//! interpolation).
 
 use crate::error::{Error, Result};
 use crate::hybrid::System;
@@ -22,9 +23,9 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn push(&mut self, sys: &System, t: f64, y: &[f64], q: &[f64]) {
+    fn push(&mut self, sys: &System, t: f64, y: &[f64]) {
         self.row.clear();
-        sys.outputs_at(t, y, q, &mut self.row);
+        sys.outputs_at(t, y, &mut self.row);
         self.columns[0].push(t);
         for (c, v) in self.columns[1..].iter_mut().zip(&self.row) {
             c.push(*v);
@@ -48,24 +49,22 @@ const GAUSS: [(f64, f64); 3] = [
 ];
 
 impl Quads {
-    /// Integrals from `ta` to `tb` (inside the last step) added to `at_ta`, into `scratch`;
-    /// with `probes_only` just the integrated outputs (for output rows inside a step).
+    /// Integrals from `ta` to `tb` (inside the last step) added to `at_ta`, into `scratch`.
     fn integrate_to(
         &mut self,
         sys: &System,
         integ: &dyn Integrator,
         tb: f64,
-        probes_only: bool,
     ) -> std::result::Result<(), String> {
         self.scratch.copy_from_slice(&self.at_ta);
         let h = tb - self.ta;
-        if h <= 0.0 || (probes_only && sys.n_probes() == 0) {
+        if h <= 0.0 {
             return Ok(());
         }
         for (x, w) in GAUSS {
             let t = self.ta + 0.5 * h * (1.0 + x);
             integ.interpolate(t, &mut self.ybuf)?;
-            sys.quad_rates(t, &self.ybuf, &mut self.rates, probes_only);
+            sys.quad_rates(t, &self.ybuf, &mut self.rates);
             for (s, r) in self.scratch.iter_mut().zip(&self.rates) {
                 *s += 0.5 * h * w * r;
             }
@@ -79,7 +78,7 @@ impl Quads {
         integ: &dyn Integrator,
         tb: f64,
     ) -> std::result::Result<(), String> {
-        self.integrate_to(sys, integ, tb, false)?;
+        self.integrate_to(sys, integ, tb)?;
         self.at_ta.copy_from_slice(&self.scratch);
         self.ta = tb;
         Ok(())
@@ -87,7 +86,7 @@ impl Quads {
 }
 
 /// Simulate a fresh copy `sys0` of the compiled system from `u0`.
-pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> Result<SimResult> {
+pub fn run(mut sys0: System, u0: &[f64], s: &Settings) -> Result<SimResult> {
     sys0.set_energy_audit(s.energy_audit);
     let mut y = sys0.initial_state(u0);
     let t0 = s.start_time;
@@ -99,12 +98,11 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
     let nq = sys0.n_quad();
     let mut quads = Quads {
         ta: t0,
-        at_ta: sys0.initial_quads(probe_starts),
-        scratch: sys0.initial_quads(probe_starts),
+        at_ta: sys0.initial_quads(),
+        scratch: sys0.initial_quads(),
         rates: vec![0.0; nq],
         ybuf: vec![0.0; n_y],
     };
-    let e_slot = sys0.energy_slot();
     let sys = Rc::new(RefCell::new(sys0));
 
     let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
@@ -152,7 +150,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
         description: init.changes.join("; "),
     }];
     let mut stats_ev = (0usize, 0usize, 0usize, 0usize); // time, state, mode changes, restarts
-    rec.push(&sys.borrow(), t0, &y, &quads.at_ta);
+    rec.push(&sys.borrow(), t0, &y);
 
     let t_end = s.stop_time;
     let dt = s.output_interval;
@@ -220,10 +218,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
                         integ
                             .interpolate(tg, &mut ybuf)
                             .map_err(|e| fail(tc, e, &sb, &y))?;
-                        quads
-                            .integrate_to(&sb, &integ, tg, true)
-                            .map_err(|e| fail(tc, e, &sb, &y))?;
-                        rec.push(&sb, tg, &ybuf, &quads.scratch);
+                        rec.push(&sb, tg, &ybuf);
                         k_grid += 1;
                     }
                     quads
@@ -249,10 +244,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
                     integ
                         .interpolate(tg, &mut ybuf)
                         .map_err(|e| fail(t_ev, e, &sb, &y))?;
-                    quads
-                        .integrate_to(&sb, &integ, tg, true)
-                        .map_err(|e| fail(t_ev, e, &sb, &y))?;
-                    rec.push(&sb, tg, &ybuf, &quads.scratch);
+                    rec.push(&sb, tg, &ybuf);
                     k_grid += 1;
                 }
                 while grid(k_grid) <= t_ev + 1e-12 * tscale {
@@ -268,7 +260,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
                     .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
             }
             integ.state(&mut y);
-            rec.push(&sys.borrow(), t_ev, &y, &quads.at_ta);
+            rec.push(&sys.borrow(), t_ev, &y);
             if !state_event && (!is_time_event || t_ev >= t_end) {
                 break 'outer;
             }
@@ -288,7 +280,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
             }
             last_event_t = t_ev;
             let out = sys.borrow_mut().handle_event(t_ev, &mut y, false, fired)?;
-            quads.at_ta[e_slot] += out.ke_loss;
+            quads.at_ta[0] += out.ke_loss; // dissipated
             if state_event {
                 stats_ev.1 += 1;
             } else {
@@ -309,7 +301,7 @@ pub fn run(mut sys0: System, u0: &[f64], probe_starts: &[f64], s: &Settings) -> 
             integ
                 .restart(t_ev, &y, &dy)
                 .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
-            rec.push(&sys.borrow(), t_ev, &y, &quads.at_ta);
+            rec.push(&sys.borrow(), t_ev, &y);
             if t_ev >= t_end - 1e-14 * tscale {
                 break 'outer;
             }
