@@ -586,3 +586,42 @@ def _msl_report() -> Any:
     """Writes out/validation/msl_report.md after the module's tests have run."""
     yield
     _write_report()
+
+
+def test_first_against_an_exact_solution() -> None:
+    """First (spec §4.11) is linear: (J2 + i^2 J1) phi2'' = i T - d phi2' - c (phi2 - phi3),
+    J3 phi3'' = c (phi2 - phi3), T = 10 sin(2 pi 5 t), i = 10. Solved here by scipy's DOP853 at
+    rtol 1e-12; drivefeel at rtol 1e-10 must agree to 1e-7 of each signal's range. (The MSL
+    reference's own error uses 0.128 of the csv-compare tube on inertia3.w, so the reference
+    cannot show drivefeel's accuracy on this case; this test does.)"""
+    from scipy.integrate import solve_ivp
+
+    j1, j2, j3, i, c, d = 0.1, 2.0, 2.0, 10.0, 1.0e4, 10.0
+    jr = j2 + i * i * j1
+
+    def rhs(t: float, s: np.ndarray) -> list[float]:
+        p2, w2, p3, w3 = s
+        torque = 10.0 * math.sin(2 * math.pi * 5 * t)
+        return [w2, (i * torque - d * w2 - c * (p2 - p3)) / jr, w3, c * (p2 - p3) / j3]
+
+    r = drivefeel.load(CASES["First"].model_file).simulate(rtol=1e-10, atol=1e-13)
+    t = np.asarray(r.time, dtype=float)
+    sol = solve_ivp(
+        rhs,
+        (0.0, 1.0),
+        [0.0, 0.0, 0.0, 0.0],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+        t_eval=t,
+        dense_output=False,
+    )
+    assert sol.success
+    p2, w2, p3, w3 = sol.y
+    # damper: flange_a on inertia2, flange_b on ground -> phi_rel = -phi2
+    exact = {"damper.phi_rel": -p2, "damper.w_rel": -w2, "inertia3.phi": p3, "inertia3.w": w3}
+    for name, y in exact.items():
+        ours = column(r, name)
+        scale = float(np.ptp(y))
+        err = float(np.max(np.abs(ours - y))) / scale
+        assert err < 1e-7, f"{name}: {err:.3g} of its range off the exact solution"
