@@ -165,7 +165,7 @@ pub fn parse(
 
 impl Friction {
     pub fn bind(&mut self, net: &Network) {
-        self.g = net.row(self.flanges[1]).minus(&net.row(self.flanges[0]));
+        self.g = net.relative_row(self.flanges[0], self.flanges[1]);
     }
 
     /// Normalized normal-force input.

@@ -36,18 +36,29 @@ pub trait Integrator {
     fn stats(&self) -> SolverStats;
 }
 
+/// The equations diffsol builds from our closures, on nalgebra dense vectors and matrices.
+pub trait DenseEqn:
+    OdeEquationsImplicit<T = f64, V = NalgebraVec<f64>, M = NalgebraMat<f64>, C = NalgebraContext>
+{
+}
+
+impl<E> DenseEqn for E where
+    E: OdeEquationsImplicit<
+        T = f64,
+        V = NalgebraVec<f64>,
+        M = NalgebraMat<f64>,
+        C = NalgebraContext,
+    >
+{
+}
+
 /// diffsol's BDF (nalgebra dense LU) behind the project trait. A restart after an event builds
 /// a fresh solver from the modified state: order 1, a new step size, and a Jacobian of the new
 /// mode (a Jacobian left over from the previous mode lets the Newton corrections leak across
 /// the new stuck constraints).
 pub struct Bdf<'a, Eqn>
 where
-    Eqn: OdeEquationsImplicit<
-            T = f64,
-            V = NalgebraVec<f64>,
-            M = NalgebraMat<f64>,
-            C = NalgebraContext,
-        > + 'a,
+    Eqn: DenseEqn + 'a,
 {
     problem: &'a OdeSolverProblem<Eqn>,
     solver: Option<diffsol::Bdf<'a, Eqn, NalgebraLU<f64>>>,
@@ -57,12 +68,7 @@ where
 
 impl<'a, Eqn> Bdf<'a, Eqn>
 where
-    Eqn: OdeEquationsImplicit<
-            T = f64,
-            V = NalgebraVec<f64>,
-            M = NalgebraMat<f64>,
-            C = NalgebraContext,
-        > + 'a,
+    Eqn: DenseEqn + 'a,
 {
     pub fn new(problem: &'a OdeSolverProblem<Eqn>) -> Result<Self, String> {
         let solver = problem
@@ -105,12 +111,7 @@ fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics
 
 impl<'a, Eqn> Integrator for Bdf<'a, Eqn>
 where
-    Eqn: OdeEquationsImplicit<
-            T = f64,
-            V = NalgebraVec<f64>,
-            M = NalgebraMat<f64>,
-            C = NalgebraContext,
-        > + 'a,
+    Eqn: DenseEqn + 'a,
 {
     fn t(&self) -> f64 {
         self.s().state().t

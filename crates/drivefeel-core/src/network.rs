@@ -468,6 +468,11 @@ impl Network {
         self.t.ncols()
     }
 
+    /// Relative velocity `v_b - v_a` of two flanges as a row over `u`.
+    pub fn relative_row(&self, a: FlangeId, b: FlangeId) -> Row {
+        self.row(b).minus(&self.row(a))
+    }
+
     /// Velocity of a flange as a row over `u` (empty for ground).
     pub fn row(&self, f: FlangeId) -> Row {
         let Some(k) = self.node_of[f.0] else {

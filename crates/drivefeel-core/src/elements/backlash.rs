@@ -101,7 +101,7 @@ impl Element for ElastoBacklash {
         &self.name
     }
     fn bind(&mut self, net: &Network) {
-        self.rel = net.row(self.flanges[1]).minus(&net.row(self.flanges[0]));
+        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
     }
     fn n_states(&self) -> usize {
         1

@@ -144,7 +144,7 @@ impl Element for Source {
         &self.name
     }
     fn bind(&mut self, net: &Network) {
-        self.rel = net.row(self.flanges[0]).minus(&net.row(self.flanges[1]));
+        self.rel = net.relative_row(self.flanges[1], self.flanges[0]);
     }
     fn eval(&self, c: &Ctx, _x: &[f64], _dx: &mut [f64], f: &mut [f64]) {
         let (tau, _) = self.tau(c);

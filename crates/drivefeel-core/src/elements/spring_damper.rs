@@ -93,7 +93,7 @@ impl Element for SpringDamper {
         &self.name
     }
     fn bind(&mut self, net: &Network) {
-        self.rel = net.row(self.flanges[1]).minus(&net.row(self.flanges[0]));
+        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
     }
     fn n_states(&self) -> usize {
         usize::from(self.has_spring)
