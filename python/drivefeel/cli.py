@@ -562,6 +562,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             f"{model.name or path}: min {_ms(times[0])}, median {_ms(times[len(times) // 2])}, "
             f"max {_ms(times[-1])} over {args.repeat} runs; {result.rows} rows, "
             f"{st.get('steps', 0)} steps, {st.get('jacobian_evaluations', 0)} Jacobians, "
+            f"{st.get('factorizations', 0)} factorizations, "
             f"{st.get('state_events', 0)} state and {st.get('time_events', 0)} time events"
         )
     return EXIT_OK

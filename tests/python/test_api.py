@@ -25,6 +25,7 @@ STATS_KEYS = {
     "newton_iterations",
     "newton_failures",
     "jacobian_evaluations",
+    "factorizations",
     "rhs_evaluations",
     "time_events",
     "state_events",

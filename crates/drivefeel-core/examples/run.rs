@@ -1,5 +1,7 @@
 //! Developer tool: simulate a model file and print statistics, events and the last row.
 //! `cargo run --release --example run -- examples/msl/CoupledClutches.toml [csv-out]`
+//! Environment: `REPEAT=n` times the run n more times; `OUTPUT_INTERVAL=dt`, `AUDIT=0`,
+//! `RTOL=x` override the file's settings.
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -14,8 +16,15 @@ fn main() {
             std::process::exit(2);
         }
     };
+    let env = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<f64>().ok());
+    let opts = drivefeel_core::SimOptions {
+        output_interval: env("OUTPUT_INTERVAL"),
+        rtol: env("RTOL"),
+        energy_audit: env("AUDIT").map(|a| a != 0.0),
+        ..Default::default()
+    };
     let t = std::time::Instant::now();
-    let r = match model.simulate() {
+    let r = match model.simulate_with(&opts) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("{e}");
@@ -30,7 +39,7 @@ fn main() {
     if repeat > 0 {
         let t = std::time::Instant::now();
         for _ in 0..repeat {
-            std::hint::black_box(model.simulate().unwrap());
+            std::hint::black_box(model.simulate_with(&opts).unwrap());
         }
         wall = t.elapsed() / repeat;
     }

@@ -10,7 +10,7 @@
 //! accepted when `err <= 1`, new step `h min(5, max(0.2, 0.9 err^(-1/5)))` (capped at 1 after a
 //! rejection). State events: after each accepted step the root functions are compared with
 //! their values at the step start; for every one that changed sign the root is located on the
-//! continuous extension by the Illinois method, and the earliest is reported.
+//! continuous extension (`roots.rs`), and the earliest is reported.
 //!
 //! Not for stiff systems: the step size is then bounded by stability, not accuracy (the
 //! integrator still works, with many steps). The RHS is called through boxed closures; the
@@ -18,15 +18,13 @@
 
 use crate::integrator::{Integrator, StepOutcome};
 use crate::result::SolverStats;
+use crate::roots::RootFinder;
 
 type Rhs<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
 
 // Butcher tableau of DOPRI5 (Hairer, Norsett and Wanner, Table II.5.2).
 /// The largest step is the run's span divided by this.
 const MAX_STEP_DIVISOR: f64 = 100.0;
-
-/// Root functions are sampled at this many equal sub-intervals of every step.
-const SAMPLES: usize = 4;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [
@@ -83,7 +81,6 @@ const D: [f64; 7] = [
 pub struct Dopri5<'a> {
     rhs: Rhs<'a>,
     roots: Rhs<'a>,
-    n_roots: usize,
     rtol: f64,
     atol: f64,
     t: f64,
@@ -98,11 +95,7 @@ pub struct Dopri5<'a> {
     h_old: f64,
     h: f64,
     t_stop: Option<f64>,
-    g0: Vec<f64>,
-    g1: Vec<f64>,
-    gm: Vec<f64>,
-    ga: Vec<f64>,
-    gq: Vec<f64>,
+    rf: RootFinder,
     stats: SolverStats,
     /// Largest step: a hundredth of the run's span. Where nothing moves (everything stuck) the
     /// error estimate is zero and the step would grow without bound, and root functions
@@ -127,7 +120,6 @@ impl<'a> Dopri5<'a> {
         let mut s = Dopri5 {
             rhs,
             roots,
-            n_roots,
             rtol,
             atol,
             t: t0,
@@ -140,11 +132,7 @@ impl<'a> Dopri5<'a> {
             h_old: 0.0,
             h: 0.0,
             t_stop: None,
-            g0: vec![0.0; n_roots],
-            g1: vec![0.0; n_roots],
-            gm: vec![0.0; n_roots],
-            ga: vec![0.0; n_roots],
-            gq: vec![0.0; n_roots],
+            rf: RootFinder::new(n_roots, n, 4),
             stats: SolverStats::default(),
             h_max: (span.abs() / MAX_STEP_DIVISOR).max(1e-12),
         };
@@ -192,9 +180,7 @@ impl<'a> Dopri5<'a> {
             (0.01 / d1.max(d2)).powf(0.2)
         };
         self.h = (100.0 * h0).min(h1).min(self.h_max);
-        if self.n_roots > 0 {
-            (self.roots)(self.t, &self.y, &mut self.g0);
-        }
+        self.rf.start(&*self.roots, self.t, &self.y);
         self.t_old = self.t;
         self.h_old = 0.0;
         for c in self.cont.iter_mut() {
@@ -252,105 +238,17 @@ impl<'a> Dopri5<'a> {
     }
 
     fn eval_cont(&self, t: f64, out: &mut [f64]) {
-        let s = if self.h_old > 0.0 {
-            (t - self.t_old) / self.h_old
-        } else {
-            0.0
-        };
-        let s1 = 1.0 - s;
-        for (i, o) in out.iter_mut().enumerate() {
-            let c = &self.cont;
-            *o = c[0][i] + s * (c[1][i] + s1 * (c[2][i] + s * (c[3][i] + s1 * c[4][i])));
-        }
+        eval_cont(&self.cont, self.t_old, self.h_old, t, out);
     }
+}
 
-    /// The earliest root in the last step. The root functions are sampled at the quarter
-    /// points of the step on the interpolant (a function that crosses zero twice within one
-    /// long step, e.g. a stuck torque that exceeds its capacity for a while, is then still
-    /// seen); in the first quarter with a sign change the root is located by the Illinois
-    /// method.
-    fn locate_root(&mut self) -> Option<(f64, usize)> {
-        let mut ybuf = std::mem::take(&mut self.ytmp);
-        let mut ga = std::mem::take(&mut self.ga);
-        let mut gq = std::mem::take(&mut self.gq);
-        ga.copy_from_slice(&self.g0);
-        let mut ta = self.t_old;
-        let mut found = None;
-        for q in 1..=SAMPLES {
-            let tq = if q == SAMPLES {
-                gq.copy_from_slice(&self.g1);
-                self.t_old + self.h_old
-            } else {
-                let tq = self.t_old + self.h_old * q as f64 / SAMPLES as f64;
-                self.eval_cont(tq, &mut ybuf);
-                (self.roots)(tq, &ybuf, &mut gq);
-                tq
-            };
-            found = self.illinois(ta, tq, &ga, &gq, &mut ybuf);
-            if found.is_some() {
-                break;
-            }
-            ga.copy_from_slice(&gq);
-            ta = tq;
-        }
-        self.ytmp = ybuf;
-        self.ga = ga;
-        self.gq = gq;
-        found
-    }
-
-    /// The earliest sign change of any root function on [ta, tb] (values ga, gb there).
-    fn illinois(
-        &mut self,
-        t_a: f64,
-        t_b: f64,
-        g_a: &[f64],
-        g_b: &[f64],
-        ybuf: &mut [f64],
-    ) -> Option<(f64, usize)> {
-        let mut best: Option<(f64, usize)> = None;
-        for r in 0..self.n_roots {
-            let (a0, b0) = (g_a[r], g_b[r]);
-            let crossed = a0 != 0.0 && (b0 == 0.0 || (a0 < 0.0) != (b0 < 0.0));
-            if !crossed {
-                continue;
-            }
-            let (mut ta, mut tb, mut ga, mut gb) = (t_a, t_b, a0, b0);
-            let mut side = 0i8;
-            for _ in 0..100 {
-                if gb == 0.0 || (tb - ta) <= 4.0 * f64::EPSILON * tb.abs().max(1.0) {
-                    break;
-                }
-                let tm = (tb - (gb * (tb - ta) / (gb - ga))).clamp(ta, tb);
-                self.eval_cont(tm, ybuf);
-                (self.roots)(tm, ybuf, &mut self.gm);
-                let gmv = self.gm[r];
-                if gmv == 0.0 {
-                    tb = tm;
-                    break;
-                }
-                if (gmv < 0.0) == (ga < 0.0) {
-                    ta = tm;
-                    ga = gmv;
-                    if side == -1 {
-                        gb *= 0.5;
-                    }
-                    side = -1;
-                } else {
-                    tb = tm;
-                    gb = gmv;
-                    if side == 1 {
-                        ga *= 0.5;
-                    }
-                    side = 1;
-                }
-            }
-            // the right end of the bracket: the sign has changed there
-            if best.is_none_or(|(tbest, _)| tb < tbest) {
-                best = Some((tb, r));
-            }
-        }
-        best
+/// The continuous extension of a step `[t_old, t_old + h]` at `t`.
+fn eval_cont(cont: &[Vec<f64>; 5], t_old: f64, h: f64, t: f64, out: &mut [f64]) {
+    let s = if h > 0.0 { (t - t_old) / h } else { 0.0 };
+    let s1 = 1.0 - s;
+    for (i, o) in out.iter_mut().enumerate() {
+        let c = cont;
+        *o = c[0][i] + s * (c[1][i] + s1 * (c[2][i] + s * (c[3][i] + s1 * c[4][i])));
     }
 }
 
@@ -410,13 +308,13 @@ impl Integrator for Dopri5<'_> {
             if !hits_stop {
                 self.h = (h * grow).min(self.h_max);
             }
-            if self.n_roots > 0 {
-                (self.roots)(self.t, &self.y, &mut self.g1);
-                let found = self.locate_root();
-                std::mem::swap(&mut self.g0, &mut self.g1);
-                if let Some((tr, i)) = found {
-                    return Ok(StepOutcome::Root(tr, i));
-                }
+            let (cont, t_old, h_old) = (&self.cont, self.t_old, self.h_old);
+            let interp = |t: f64, y: &mut [f64]| eval_cont(cont, t_old, h_old, t, y);
+            let found = self
+                .rf
+                .after_step(&*self.roots, &interp, t_old, self.t, &self.y);
+            if let Some((tr, i)) = found {
+                return Ok(StepOutcome::Root(tr, i));
             }
             return Ok(if hits_stop {
                 StepOutcome::Stop

@@ -660,6 +660,16 @@ impl Friction {
         }
     }
 
+    /// Whether output `q` needs the rhs: the torque (a stuck element's is its multiplier) and
+    /// the relative acceleration.
+    pub fn output_needs_rhs(&self, q: usize) -> bool {
+        match q {
+            1 => true,
+            4 => self.kind != Kind::WheelBrake,
+            q => q >= 10 && self.wet.is_some(),
+        }
+    }
+
     /// Output `q` given slip `v`, slip acceleration `a` and element torque `tau`.
     pub fn output(&self, q: usize, v: f64, a: f64, tau: f64, sig: &[f64], xs: &[f64]) -> f64 {
         match q {

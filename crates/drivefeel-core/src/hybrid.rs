@@ -18,6 +18,7 @@
 use crate::elements::{Ctx, Element};
 use crate::error::{Error, Result};
 use crate::friction::{Friction, Kind, Mode};
+use crate::jacobian::{color_columns, column_rows, Block, SparseCols};
 use crate::lossy_gear::LossyGear;
 use crate::network::Row;
 use crate::signals::Signals;
@@ -97,6 +98,8 @@ pub struct System {
     pub signals: Signals,
     elem_off: Vec<usize>,
     elem_root_off: Vec<usize>,
+    /// The elements that declare root functions.
+    root_elems: Vec<usize>,
     fric_root_off: usize,
     gear_root_off: usize,
     n_roots_real: usize,
@@ -109,6 +112,14 @@ pub struct System {
     active: Vec<Active>,
     g_stuck: DMatrix<f64>,
     a_mat: DMatrix<f64>,
+    /// `A` by columns without its zeros (`u' = A f` costs its nonzeros, not `n^2`).
+    a_sparse: SparseCols,
+    /// Per column `j` of `y`, the rows of the forces and state derivatives that `y_j` can
+    /// change (structure from the elements' rows), and the columns grouped so that no two in a
+    /// group share a row: one force evaluation per group gives all their Jacobian columns
+    /// (Curtis, Powell and Reid, J. Inst. Maths Applics 13, 1974).
+    col_rows: Vec<Vec<usize>>,
+    colors: Vec<Vec<usize>>,
     proj: DMatrix<f64>,
     /// `A h_j` and `P' h_j` per lossy gear (the loss rows through the mode's projection).
     ah: DMatrix<f64>,
@@ -122,6 +133,9 @@ pub struct System {
     redundant: Option<(usize, Vec<f64>)>,
     pub t_seg: f64,
     pub outputs: Vec<(String, OutputSrc)>,
+    /// Whether some output needs the rhs (accelerations, stuck torques): else an output row
+    /// costs one interpolation and the outputs themselves.
+    outputs_need_rhs: bool,
     ws: RefCell<Workspace>,
     /// A readable name per independent velocity (the flanges of its node), for messages.
     pub dof_names: Vec<String>,
@@ -144,6 +158,8 @@ pub struct SystemParts {
     pub probes: Vec<(Row, f64)>,
     pub energy_audit: bool,
     pub dof_names: Vec<String>,
+    /// Per element, then per friction element: the independent velocities it reads and loads.
+    pub deps: Vec<Vec<usize>>,
 }
 
 impl Clone for System {
@@ -157,6 +173,7 @@ impl Clone for System {
             signals: self.signals.clone(),
             elem_off: self.elem_off.clone(),
             elem_root_off: self.elem_root_off.clone(),
+            root_elems: self.root_elems.clone(),
             fric_root_off: self.fric_root_off,
             gear_root_off: self.gear_root_off,
             n_roots_real: self.n_roots_real,
@@ -169,6 +186,9 @@ impl Clone for System {
             active: self.active.clone(),
             g_stuck: self.g_stuck.clone(),
             a_mat: self.a_mat.clone(),
+            a_sparse: self.a_sparse.clone(),
+            col_rows: self.col_rows.clone(),
+            colors: self.colors.clone(),
             proj: self.proj.clone(),
             ah: self.ah.clone(),
             ph: self.ph.clone(),
@@ -178,6 +198,7 @@ impl Clone for System {
             redundant: self.redundant.clone(),
             t_seg: self.t_seg,
             outputs: self.outputs.clone(),
+            outputs_need_rhs: self.outputs_need_rhs,
             ws: RefCell::new(self.ws.borrow().clone()),
             dof_names: self.dof_names.clone(),
         }
@@ -197,6 +218,11 @@ impl System {
             elem_root_off.push(roff);
             roff += e.n_roots();
         }
+        // one past the last element: element e's roots are elem_root_off[e]..[e + 1]
+        elem_root_off.push(roff);
+        let root_elems = (0..p.elements.len())
+            .filter(|&e| p.elements[e].n_roots() > 0)
+            .collect();
         let fric_root_off = roff;
         // states owned by friction elements (the wet clutch's pressure and film)
         let mut frictions = p.frictions;
@@ -223,6 +249,7 @@ impl System {
             signals: p.signals,
             elem_off,
             elem_root_off,
+            root_elems,
             fric_root_off,
             gear_root_off,
             n_roots_real: roff,
@@ -231,6 +258,9 @@ impl System {
             off_probe,
             energy_audit: p.energy_audit,
             a_mat: p.minv.clone(),
+            a_sparse: SparseCols::default(),
+            col_rows: Vec::new(),
+            colors: Vec::new(),
             proj: DMatrix::zeros(n_u, 0),
             g_stuck: DMatrix::zeros(0, n_u),
             mass: p.mass,
@@ -244,6 +274,7 @@ impl System {
             redundant: None,
             t_seg: f64::NEG_INFINITY,
             outputs: Vec::new(),
+            outputs_need_rhs: false,
             ws: RefCell::new(Workspace {
                 f: vec![0.0; n_u],
                 sig: vec![0.0; ns],
@@ -270,12 +301,15 @@ impl System {
             }),
             dof_names: p.dof_names,
         };
+        sys.col_rows = sys.structure(&p.deps);
+        sys.colors = color_columns(&sys.col_rows, sys.n_y);
         // the meshes of lossy gears are active rows in every mode; a gear starts stuck
         let locked: Vec<usize> = (0..ng).collect();
         if sys.set_stuck(Vec::new(), locked, 0.0).is_err() {
             // dependent rows at build time are reported by the first event
             sys.active.clear();
         }
+        sys.a_sparse = SparseCols::of(&sys.a_mat);
         sys
     }
 
@@ -440,13 +474,11 @@ impl System {
         ws.rhs_count += 1;
     }
 
-    /// `out += A x`, skipping the zero entries of `x` (A is stored by columns).
+    /// `out += A x`, skipping the zero entries of `x` and of `A`.
     fn add_a_times(&self, x: &[f64], out: &mut [f64]) {
         for (j, &xj) in x.iter().enumerate() {
             if xj != 0.0 {
-                for (o, a) in out.iter_mut().zip(self.a_mat.column(j).iter()) {
-                    *o += a * xj;
-                }
+                self.a_sparse.add_column(j, xj, out);
             }
         }
     }
@@ -462,11 +494,13 @@ impl System {
         }
         // lam = P' f
         for k in 0..self.active.len() {
-            let mut l = 0.0;
-            for j in 0..n {
-                l += self.proj[(j, k)] * ws.f[j];
-            }
-            ws.lam_act[k] = l;
+            ws.lam_act[k] = self
+                .proj
+                .column(k)
+                .iter()
+                .zip(&ws.f)
+                .map(|(p, f)| p * f)
+                .sum();
         }
         if !self.gears.is_empty() {
             self.gear_losses(y, dy, ws);
@@ -676,6 +710,126 @@ impl System {
         ws.f1 = f1;
     }
 
+    /// The rows of `[f; x']` each column of `y` reaches (see `jacobian.rs`).
+    fn structure(&self, deps: &[Vec<usize>]) -> Vec<Vec<usize>> {
+        let ne = self.elements.len();
+        let mut blocks: Vec<Block> = Vec::with_capacity(ne + self.frictions.len());
+        for (e, el) in self.elements.iter().enumerate() {
+            let o = self.elem_off[e];
+            blocks.push(Block {
+                deps: &deps[e],
+                states: o..o + el.n_states(),
+            });
+        }
+        for (i, fr) in self.frictions.iter().enumerate() {
+            let o = fr.state_off;
+            blocks.push(Block {
+                deps: &deps[ne + i],
+                states: o..o + fr.n_states(),
+            });
+        }
+        column_rows(&blocks, self.n_y)
+    }
+
+    /// The Jacobian `d y'/d y` at `(t, y)` into `jac` (row-major `n_y x n_y`), by grouped
+    /// finite differences of the forces: `J[:, j] = [A df/dy_j; dx'/dy_j]`, the integrated
+    /// outputs' rows exactly. With a lossy gear sliding (its loss loop is not linear in the
+    /// forces) by plain finite differences of the whole rhs, column by column.
+    pub fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) {
+        let (n, ny) = (self.n_u, self.n_y);
+        let ws = &mut *self.ws.borrow_mut();
+        ws.has_base = false;
+        jac.fill(0.0);
+        if self.gears_sliding() {
+            return self.jacobian_dense(t, y, jac, ws);
+        }
+        let mut f0 = std::mem::take(&mut ws.f0);
+        let mut f1 = std::mem::take(&mut ws.f1);
+        let mut yp = std::mem::take(&mut ws.yp);
+        self.forces(t, y, &mut f0, ws);
+        f0[..n].copy_from_slice(&ws.f);
+        for group in &self.colors {
+            yp.copy_from_slice(y);
+            for &j in group {
+                yp[j] += fd_step(y[j]);
+            }
+            self.forces(t, &yp, &mut f1, ws);
+            f1[..n].copy_from_slice(&ws.f);
+            for &j in group {
+                let eps = yp[j] - y[j];
+                for &i in &self.col_rows[j] {
+                    let d = (f1[i] - f0[i]) / eps;
+                    if d == 0.0 {
+                        continue;
+                    }
+                    if i < n {
+                        for (r, a) in self.a_sparse.column(i) {
+                            jac[r * ny + j] += a * d;
+                        }
+                    } else {
+                        jac[i * ny + j] = d;
+                    }
+                }
+            }
+        }
+        for (p, row) in self.probes.iter().enumerate() {
+            for (&j, &c) in row.idx.iter().zip(&row.val) {
+                jac[(self.off_probe + p) * ny + j] = c;
+            }
+        }
+        ws.f0 = f0;
+        ws.f1 = f1;
+        ws.yp = yp;
+    }
+
+    fn jacobian_dense(&self, t: f64, y: &[f64], jac: &mut [f64], ws: &mut Workspace) {
+        let ny = self.n_y;
+        let mut f0 = std::mem::take(&mut ws.f0);
+        let mut f1 = std::mem::take(&mut ws.f1);
+        let mut yp = std::mem::take(&mut ws.yp);
+        self.eval(t, y, &mut f0, ws);
+        yp.copy_from_slice(y);
+        for j in 0..ny {
+            let eps = fd_step(y[j]);
+            yp[j] = y[j] + eps;
+            self.eval(t, &yp, &mut f1, ws);
+            yp[j] = y[j];
+            let eps = (y[j] + eps) - y[j];
+            for i in 0..ny {
+                jac[i * ny + j] = (f1[i] - f0[i]) / eps;
+            }
+        }
+        ws.f0 = f0;
+        ws.f1 = f1;
+        ws.yp = yp;
+    }
+
+    /// The structural pattern of [`System::jacobian`] in the current mode (row-major).
+    pub fn jacobian_pattern(&self, pat: &mut [bool]) {
+        let ny = self.n_y;
+        if self.gears_sliding() {
+            pat.fill(true);
+            return;
+        }
+        pat.fill(false);
+        for (j, rows) in self.col_rows.iter().enumerate() {
+            for &i in rows {
+                if i < self.n_u {
+                    for (r, _) in self.a_sparse.column(i) {
+                        pat[r * ny + j] = true;
+                    }
+                } else {
+                    pat[i * ny + j] = true;
+                }
+            }
+        }
+        for (p, row) in self.probes.iter().enumerate() {
+            for &j in &row.idx {
+                pat[(self.off_probe + p) * ny + j] = true;
+            }
+        }
+    }
+
     /// Finite differences of the whole rhs (the gear-loss loop is not linear in the forces).
     fn jac_mul_full(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64], ws: &mut Workspace) {
         let same = ws.has_base && ws.base_full && ws.base_t == t && ws.base[..] == y[..];
@@ -705,12 +859,18 @@ impl System {
     pub fn roots(&self, t: f64, y: &[f64], r: &mut [f64]) {
         let ws = &mut *self.ws.borrow_mut();
         ws.has_base = false;
-        let mut dy = std::mem::take(&mut ws.dy);
-        self.eval(t, y, &mut dy, ws);
-        ws.dy = dy;
         if self.n_roots_real == 0 {
             r[0] = 1.0;
             return;
+        }
+        // the multipliers (stuck torques, gear mesh torques) need the whole rhs; otherwise
+        // the roots need the velocities, states and signals only
+        if !self.active.is_empty() {
+            let mut dy = std::mem::take(&mut ws.dy);
+            self.eval(t, y, &mut dy, ws);
+            ws.dy = dy;
+        } else {
+            ws.signals(&self.signals, t, self.t_seg);
         }
         let u = &y[..self.n_u];
         let ctx = Ctx {
@@ -719,14 +879,11 @@ impl System {
             ud: &[],
             sig: &ws.sig,
         };
-        for (e, el) in self.elements.iter().enumerate() {
-            let o = self.elem_off[e];
-            let ro = self.elem_root_off[e];
-            el.roots(
-                &ctx,
-                &y[o..o + el.n_states()],
-                &mut r[ro..ro + el.n_roots()],
-            );
+        for &e in &self.root_elems {
+            let el = &self.elements[e];
+            let (o, ro) = (self.elem_off[e], self.elem_root_off[e]);
+            let (o1, ro1) = (self.elem_off_end(e), self.elem_root_off[e + 1]);
+            el.roots(&ctx, &y[o..o1], &mut r[ro..ro1]);
         }
         for (i, fr) in self.frictions.iter().enumerate() {
             let ro = self.fric_root_off + 3 * i;
@@ -742,6 +899,12 @@ impl System {
             let ro = self.gear_root_off + 3 * j;
             g.roots(g.g.dot(u), ws.tau_a[j], ws.loss[j], &mut r[ro..ro + 3]);
         }
+    }
+
+    /// One past the last state of element `e`.
+    #[inline]
+    fn elem_off_end(&self, e: usize) -> usize {
+        self.elem_off[e] + self.elements[e].n_states()
     }
 
     /// Which element owns root `idx` (for messages).
@@ -797,6 +960,7 @@ impl System {
             self.proj = DMatrix::zeros(n, 0);
             self.g_stuck = DMatrix::zeros(0, n);
             self.active = active;
+            self.a_sparse = SparseCols::of(&self.a_mat);
             self.ah = &self.a_mat * &hmat;
             self.ph = DMatrix::zeros(0, ng);
             return Ok(());
@@ -866,6 +1030,7 @@ impl System {
         self.proj = proj;
         self.g_stuck = g;
         self.active = active;
+        self.a_sparse = SparseCols::of(&self.a_mat);
         Ok(())
     }
 
@@ -1204,12 +1369,29 @@ impl System {
         .with_element(names.first().copied().unwrap_or("?"))
     }
 
+    /// Set the output columns.
+    pub fn set_outputs(&mut self, outputs: Vec<(String, OutputSrc)>) {
+        self.outputs_need_rhs = outputs.iter().any(|(_, src)| match *src {
+            OutputSrc::Element(e, q) => self.elements[e].output_needs_rhs(q),
+            OutputSrc::Friction(i, q) => self.frictions[i].output_needs_rhs(q),
+            OutputSrc::Gear(..) => true,
+            OutputSrc::Quad(_) | OutputSrc::Signal(_) => false,
+        });
+        self.outputs = outputs;
+    }
+
     /// Output values at `(t, y)`, appended to `out` in the order of `self.outputs`.
     pub fn outputs_at(&self, t: f64, y: &[f64], out: &mut Vec<f64>) {
         let ws = &mut *self.ws.borrow_mut();
         ws.has_base = false;
         let mut dy = std::mem::take(&mut ws.dy);
-        self.eval(t, y, &mut dy, ws);
+        if self.outputs_need_rhs {
+            self.eval(t, y, &mut dy, ws);
+        } else {
+            // accelerations are not asked for: zeros keep a stale value out of any output
+            ws.signals(&self.signals, t, self.t_seg);
+            dy.fill(0.0);
+        }
         let n = self.n_u;
         let ctx = Ctx {
             t,
@@ -1228,7 +1410,9 @@ impl System {
                     let fr = &self.frictions[i];
                     let v = fr.g.dot(&y[..n]);
                     let a = fr.g.dot(&dy[..n]);
-                    let tau = if fr.mode == Mode::Stuck {
+                    let tau = if !fr.output_needs_rhs(q) {
+                        f64::NAN // not used by this quantity
+                    } else if fr.mode == Mode::Stuck {
                         ws.lam[i]
                     } else {
                         fr.sliding_torque(v, &ws.sig, fr.xs(y))
@@ -1311,6 +1495,12 @@ fn chol_of(s: &DMatrix<f64>, rows: &[usize]) -> Option<nalgebra::Cholesky<f64, n
         let dmax = d.iter().fold(0.0f64, |m, x| m.max(*x));
         d.iter().all(|x| *x > 1e-7 * dmax)
     })
+}
+
+/// The finite-difference step for a state of value `y`: about the square root of the machine
+/// epsilon, relative to `max(|y|, 1)`.
+fn fd_step(y: f64) -> f64 {
+    1.5e-8 * (1.0 + y.abs())
 }
 
 /// `yp = y + eps v` with the finite-difference step `eps = 1.5e-8 (1 + |y|max) / |v|max`

@@ -106,7 +106,9 @@ fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics
     acc.error_test_failures += s.number_of_error_test_failures;
     acc.newton_iterations += s.number_of_nonlinear_solver_iterations;
     acc.newton_failures += s.number_of_nonlinear_solver_fails;
+    // diffsol counts setups of its linear solver: each is a Jacobian and a factorization
     acc.jacobian_evaluations += s.number_of_linear_solver_setups;
+    acc.factorizations += s.number_of_linear_solver_setups;
 }
 
 impl<'a, Eqn> Integrator for Bdf<'a, Eqn>

@@ -6,18 +6,22 @@
 #![allow(clippy::result_large_err)]
 
 pub mod actuator;
+pub mod bdf;
 pub mod dopri;
 pub mod elements;
 pub mod error;
 pub mod friction;
 pub mod hybrid;
 pub mod integrator;
+pub mod jacobian;
+pub mod linalg;
 pub mod linearize;
 pub mod lossy_gear;
 pub mod model;
 pub mod network;
 pub mod oil;
 pub mod result;
+pub mod roots;
 pub mod signals;
 pub mod simulate;
 pub mod spec;
@@ -142,6 +146,20 @@ impl Model {
             )
         })?;
         simulate::run(template, &c.u0, &settings).map_err(|e| e.with_file(&c.file))
+    }
+
+    /// The compiled system with its friction modes and the state at an operating point (as
+    /// for [`Model::linearize`]): for checks of the system's Jacobian and structure.
+    pub fn operating_point(&self, at: Option<f64>) -> Result<(hybrid::System, Vec<f64>, f64)> {
+        let c = &self.compiled;
+        let template = c.system.lock().map(|s| s.clone()).map_err(|_| {
+            Error::new(
+                ErrorKind::Solver,
+                "the model was poisoned by an earlier panic",
+            )
+        })?;
+        linearize::operating_point(template, &c.u0, &c.settings, at)
+            .map_err(|e| e.with_file(&c.file))
     }
 
     /// Linearize the model about an operating point for modal analysis (`linearize.rs`):

@@ -27,8 +27,12 @@ pub struct Settings {
 /// The integration method (`[simulation] method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// diffsol's BDF (variable order 1-5, stiffly stable): the default, for every model.
+    /// The project's BDF (`bdf.rs`: variable order 1-5 NDF, sparse finite-difference
+    /// Jacobian, banded LU): the default, for every model.
     Bdf,
+    /// diffsol's BDF (`integrator.rs`, dense Jacobian and LU): the reference the project's
+    /// BDF was checked against.
+    DiffsolBdf,
     /// Dormand-Prince 5(4) explicit Runge-Kutta (`dopri.rs`): for non-stiff models only.
     Dopri5,
 }
@@ -279,11 +283,16 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         nw.finish(&["connections"])?;
     }
     let network = net.finish().map_err(|e| locate(e, &elem_lines))?;
+    // what each element reads and loads: the structure of the Jacobian
+    network.take_touched();
+    let mut deps = Vec::with_capacity(els.len() + frs.len());
     for e in els.iter_mut() {
         e.bind(&network);
+        deps.push(network.take_touched());
     }
     for f in frs.iter_mut() {
         f.bind(&network);
+        deps.push(network.take_touched());
         if f.g.idx.is_empty() {
             let e = Error::model(
                 "its two sides are on the same body or both fixed, so it can never slip: connect its flanges to different bodies",
@@ -332,8 +341,9 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         probes,
         energy_audit: settings.energy_audit,
         dof_names: network.dof_names.clone(),
+        deps,
     });
-    system.outputs = outputs;
+    system.set_outputs(outputs);
     Ok(Compiled {
         file: file.to_string(),
         name,
@@ -429,10 +439,11 @@ fn parse_settings(sim: &Item) -> Result<Settings> {
     let method = match sim.opt_str("method")?.as_deref() {
         None | Some("bdf") => Method::Bdf,
         Some("dopri5") => Method::Dopri5,
+        Some("diffsol_bdf") => Method::DiffsolBdf,
         Some(m) => {
             return Err(sim.err(
                 Some("method"),
-                format!("unknown method '{m}' (expected \"bdf\" or \"dopri5\")"),
+                format!("unknown method '{m}' (expected \"bdf\", \"dopri5\" or \"diffsol_bdf\")"),
             ))
         }
     };

@@ -136,6 +136,10 @@ pub struct Network {
     pub mass_inv: DMatrix<f64>,
     /// For each independent velocity, a readable name (the flanges of its node).
     pub dof_names: Vec<String>,
+    /// The independent velocities that rows were taken over since the last
+    /// [`Network::take_touched`]: what an element reads and loads (the structure of the
+    /// Jacobian, recorded while the element binds).
+    touched: std::cell::RefCell<Vec<bool>>,
 }
 
 impl NetBuilder {
@@ -408,6 +412,7 @@ impl NetBuilder {
             mass,
             mass_inv,
             dof_names,
+            touched: std::cell::RefCell::new(vec![false; n]),
         })
     }
 
@@ -536,14 +541,24 @@ impl Network {
             return Row::default();
         };
         let mut row = Row::default();
+        let mut touched = self.touched.borrow_mut();
         for j in 0..self.t.ncols() {
             let x = self.t[(k, j)];
             if x != 0.0 {
                 row.idx.push(j);
                 row.val.push(x);
+                touched[j] = true;
             }
         }
         row
+    }
+
+    /// The independent velocities touched by rows since the last call, in increasing order.
+    pub fn take_touched(&self) -> Vec<usize> {
+        let mut touched = self.touched.borrow_mut();
+        let idx = (0..touched.len()).filter(|&j| touched[j]).collect();
+        touched.fill(false);
+        idx
     }
 }
 

@@ -8,6 +8,8 @@ pub struct SolverStats {
     pub newton_iterations: usize,
     pub newton_failures: usize,
     pub jacobian_evaluations: usize,
+    /// Factorizations of the Newton matrix (one per change of step size or Jacobian).
+    pub factorizations: usize,
     pub rhs_evaluations: usize,
     pub time_events: usize,
     pub state_events: usize,
@@ -23,6 +25,7 @@ impl SolverStats {
             ("newton_iterations", self.newton_iterations as f64),
             ("newton_failures", self.newton_failures as f64),
             ("jacobian_evaluations", self.jacobian_evaluations as f64),
+            ("factorizations", self.factorizations as f64),
             ("rhs_evaluations", self.rhs_evaluations as f64),
             ("time_events", self.time_events as f64),
             ("state_events", self.state_events as f64),

@@ -8,13 +8,14 @@
 //! Angles asked for as outputs are ordinary states (an output row then needs one
 //! interpolation).
 
+use crate::bdf::Bdf;
 use crate::dopri::Dopri5;
 use crate::error::{Error, Result};
 use crate::hybrid::System;
-use crate::integrator::{Bdf, Integrator, StepOutcome};
+use crate::integrator::{self, Integrator, StepOutcome};
 use crate::model::{Method, Settings};
 use crate::result::{EnergyAudit, EventRecord, SimResult};
-use diffsol::{NalgebraMat, OdeBuilder};
+use diffsol::{NalgebraMat, OdeBuilder, OdeSolverProblem};
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -98,6 +99,46 @@ pub fn run_to_end_state(sys0: System, u0: &[f64], s: &Settings) -> Result<(Syste
     run_inner(sys0, u0, s).map(|(_, sys, y)| (sys, y))
 }
 
+/// diffsol's problem over the system's closures (`method = "diffsol_bdf"`).
+fn diffsol_problem(
+    sys: &Rc<RefCell<System>>,
+    y: &[f64],
+    t0: f64,
+    nroots: usize,
+    s: &Settings,
+) -> Result<OdeSolverProblem<impl integrator::DenseEqn>> {
+    let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
+    let y_init = y.to_vec();
+    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
+        .t0(t0)
+        .rtol(s.rtol)
+        .atol(vec![s.atol; y.len()])
+        .rhs_implicit(
+            move |x: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| s1.borrow().rhs(t, x, dy),
+            move |x: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| {
+                s2.borrow().jac_mul(t, x, v, out)
+            },
+        )
+        .init(
+            move |_p: &[f64], _t: f64, y0: &mut [f64]| y0.copy_from_slice(&y_init),
+            y.len(),
+        )
+        .root(
+            move |x: &[f64], _p: &[f64], t: f64, r: &mut [f64]| s3.borrow().roots(t, x, r),
+            nroots,
+        )
+        .build()
+        .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
+    problem.ode_options.max_number_timesteps = s.max_steps;
+    // Within a mode the rhs is nearly linear in the state, so its Jacobian hardly changes:
+    // refresh it every 200 steps or when the step size doubles (diffsol's defaults, 50 steps and
+    // 20 %, re-evaluate it about 3x as often for nothing). A mode change builds a fresh solver,
+    // with a fresh Jacobian, anyway. The Newton matrix still follows every step-size change.
+    problem.ode_options.update_rhs_jacobian_after_steps = 200;
+    problem.ode_options.threshold_to_update_rhs_jacobian = 1.0;
+    Ok(problem)
+}
+
 fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, System, Vec<f64>)> {
     sys0.set_energy_audit(s.energy_audit);
     let mut y = sys0.initial_state(u0);
@@ -117,40 +158,34 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     };
     let sys = Rc::new(RefCell::new(sys0));
 
-    let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
-    let y_init = y.clone();
-    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
-        .t0(t0)
-        .rtol(s.rtol)
-        .atol(vec![s.atol; n_y])
-        .rhs_implicit(
-            move |x: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| s1.borrow().rhs(t, x, dy),
-            move |x: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| {
-                s2.borrow().jac_mul(t, x, v, out)
-            },
-        )
-        .init(
-            move |_p: &[f64], _t: f64, y0: &mut [f64]| y0.copy_from_slice(&y_init),
-            n_y,
-        )
-        .root(
-            move |x: &[f64], _p: &[f64], t: f64, r: &mut [f64]| s3.borrow().roots(t, x, r),
-            nroots,
-        )
-        .build()
-        .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
-    problem.ode_options.max_number_timesteps = s.max_steps;
-    // Within a mode the rhs is nearly linear in the state, so its Jacobian hardly changes:
-    // refresh it every 200 steps or when the step size doubles (diffsol's defaults, 50 steps and
-    // 20 %, re-evaluate it about 3x as often for nothing). A mode change builds a fresh solver,
-    // with a fresh Jacobian, anyway. The Newton matrix still follows every step-size change.
-    problem.ode_options.update_rhs_jacobian_after_steps = 200;
-    problem.ode_options.threshold_to_update_rhs_jacobian = 1.0;
+    // diffsol's problem is only built when its BDF is asked for; it must outlive the solver
+    let problem;
     let mut integ: Box<dyn Integrator + '_> = match s.method {
-        Method::Bdf => Box::new(
-            Bdf::new(&problem)
-                .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?,
-        ),
+        Method::DiffsolBdf => {
+            problem = diffsol_problem(&sys, &y, t0, nroots, s)?;
+            Box::new(
+                integrator::Bdf::new(&problem)
+                    .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?,
+            )
+        }
+        Method::Bdf => {
+            let (s4, s5, s6, s7) = (sys.clone(), sys.clone(), sys.clone(), sys.clone());
+            let mut dy0 = vec![0.0; n_y];
+            sys.borrow().rhs(t0, &y, &mut dy0);
+            Box::new(Bdf::new(
+                Box::new(move |t, x, dy| s4.borrow().rhs(t, x, dy)),
+                Box::new(move |t, x, jac| s5.borrow().jacobian(t, x, jac)),
+                Box::new(move |t, x, r| s6.borrow().roots(t, x, r)),
+                Box::new(move |pat| s7.borrow().jacobian_pattern(pat)),
+                nroots,
+                t0,
+                &y,
+                &dy0,
+                s.rtol,
+                s.atol,
+                s.stop_time - t0,
+            ))
+        }
         Method::Dopri5 => {
             let (s4, s5) = (sys.clone(), sys.clone());
             Box::new(Dopri5::new(
@@ -169,9 +204,11 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let names: Vec<String> = std::iter::once("time".to_string())
         .chain(sys.borrow().outputs.iter().map(|(n, _)| n.clone()))
         .collect();
+    // the grid plus both sides of a few events, reserved up front (no regrowth while recording)
+    let rows = ((s.stop_time - t0) / s.output_interval).min(1e7) as usize + 64;
     let mut rec = Recorder {
-        columns: vec![Vec::new(); names.len()],
-        row: Vec::new(),
+        columns: (0..names.len()).map(|_| Vec::with_capacity(rows)).collect(),
+        row: Vec::with_capacity(names.len()),
     };
     let mut events = vec![EventRecord {
         time: t0,

@@ -270,7 +270,7 @@ const GL_W: [f64; 4] = [
 /// `[F_0, F_1/2, F_1, F_3/2](H)` by quadrature.
 pub fn gw_quadrature(hh: f64) -> [f64; 4] {
     let u_max = (40.0 - hh).max(1.0).sqrt();
-    let panels = 200;
+    let panels = 50;
     let w = u_max / panels as f64;
     let mut s = [0.0; 4];
     for k in 0..panels {

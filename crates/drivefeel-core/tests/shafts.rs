@@ -257,7 +257,13 @@ fn plastic_shaft_load_cycle_leaves_the_closed_form_set() {
 #[test]
 fn plastic_shaft_below_yield_leaves_no_set() {
     let r = plastic_cycle(40.0);
-    assert!(col(&r, "s.phi_p_tube").iter().all(|&p| p == 0.0));
+    let pmax = col(&r, "s.phi_p_tube")
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.abs()));
+    // the set's rate is exactly 0 while elastic; the LU's row interchanges may mix round-off of
+    // the other states into its Newton correction (3.6e-32 rad here, against a set of 0.12 rad
+    // above yield)
+    assert!(pmax < 1e-24, "{pmax:e}");
     assert!(!r.events.iter().any(|e| e.description.contains("yielding")));
     assert!(at(&r, "s.phi_rel", 12.0).abs() < 1e-9);
     assert!((last(&r, "s.phi_rel") - 0.04).abs() < 1e-9);

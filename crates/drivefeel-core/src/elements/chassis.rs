@@ -184,6 +184,8 @@ pub struct Chassis {
     name: String,
     p: Params,
     grade: Input,
+    /// `(sin, cos)` of the start grade.
+    grade0_sc: (f64, f64),
     /// Suspension preload at the start grade and the free-rolling slips of the static loads.
     fs0: [f64; 4],
     kappa0: [f64; 4],
@@ -343,6 +345,7 @@ pub fn parse(
         xy: p.corner_xy(),
         p,
         grade,
+        grade0_sc: gamma0.sin_cos(),
         fs0,
         kappa0,
         v_start,
@@ -357,9 +360,12 @@ impl Chassis {
         &self.p
     }
 
-    /// `(sin gamma, cos gamma)` of the grade.
+    /// `(sin gamma, cos gamma)` of the grade (a constant grade's from the start grade).
     fn grade(&self, sig: &[f64]) -> (f64, f64) {
-        (self.grade.get(sig) / 100.0).atan().sin_cos()
+        match self.grade {
+            Input::Const(_) => self.grade0_sc,
+            Input::Sig(_) => (self.grade.get(sig) / 100.0).atan().sin_cos(),
+        }
     }
 
     /// Body velocities `(v_x, v_z, theta', phi')`.

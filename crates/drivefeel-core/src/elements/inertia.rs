@@ -66,6 +66,9 @@ impl Element for Body {
             Domain::Translational => &["v", "a"],
         }
     }
+    fn output_needs_rhs(&self, q: usize) -> bool {
+        q == 1 // "a"
+    }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
         match q {
             0 => self.row.dot(c.u),

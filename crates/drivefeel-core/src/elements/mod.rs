@@ -80,6 +80,10 @@ pub trait Element: Send + Sync {
     /// defaults when a model lists no outputs.
     fn quantities(&self) -> &'static [&'static str];
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64;
+    /// Whether output `q` needs the accelerations `c.ud` (the whole rhs at an output row).
+    fn output_needs_rhs(&self, _q: usize) -> bool {
+        true
+    }
     /// Quantities integrated only on request (angles, positions): the velocity row to integrate
     /// and the start value.
     fn integrated(&self, _q: &str) -> Option<(Row, f64)> {

@@ -151,6 +151,9 @@ impl Element for SpringDamper {
             (Domain::Translational, false) => &["v_rel", "f"],
         }
     }
+    fn output_needs_rhs(&self, _q: usize) -> bool {
+        false // twist, relative speed and torque are functions of the state
+    }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
         let w = self.rel.dot(c.u);
         let q = if self.has_spring { q } else { q + 1 };

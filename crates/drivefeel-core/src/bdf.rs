@@ -1,0 +1,729 @@
+//! Variable-order, variable-step BDF (orders 1 to 5, in the NDF form of Klopfenstein and
+//! Shampine) behind the project's [`Integrator`] trait: the default method for stiff models.
+//!
+//! Method: Shampine and Reichelt, "The MATLAB ODE Suite", SIAM J. Sci. Comput. 18 (1997),
+//! section 2 (quasi-constant step size NDFs in backward-difference form), as implemented in
+//! SciPy's `BDF` (`scipy/integrate/_ivp/bdf.py`), whose structure this follows:
+//!
+//! ```text
+//! predictor   y_p   = sum_{j=0..k} D_j                      (D: backward differences, spacing h)
+//! corrector   (I - c J) dy = c f(t+h, y) - psi - d,  c = h / alpha_k
+//!             psi = sum_{j=1..k} gamma_j D_j / alpha_k,  d = y - y_p
+//!             alpha_k = (1 - kappa_k) gamma_k,  gamma_k = sum_{j=1..k} 1/j,
+//!             kappa = (0, -0.1850, -1/9, -0.0823, -0.0415)
+//! error       err = (kappa_k gamma_k + 1/(k+1)) d, RMS norm weighted by atol + rtol |y|
+//! step change D := (R(rho) U)' D  (the interpolating polynomial on the new spacing)
+//! ```
+//!
+//! Newton: at most 4 iterations with the convergence-rate test of Shampine and Reichelt; the
+//! Jacobian is kept until the Newton iteration fails with a stale one (then re-evaluated) and
+//! the iteration matrix is factored again only when `c` or the Jacobian changes. The order is
+//! reconsidered after `k + 1` steps of one size, from the error estimates at `k - 1`, `k`,
+//! `k + 1`; an increase of the step by less than 20 % at the same order is skipped (as CVODE
+//! does: every change of `c` costs a factorization). The factorization is `linalg::Lu` (banded after a reverse Cuthill-McKee ordering
+//! when the Jacobian's structure allows), analysed once per restart from the structural
+//! pattern that the system gives. Dense output is the interpolating polynomial of the last
+//! step. No allocation per step.
+
+use crate::integrator::{Integrator, StepOutcome};
+use crate::linalg::Lu;
+use crate::result::SolverStats;
+use crate::roots::RootFinder;
+
+type Rhs<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
+/// The Jacobian `df/dy` at `(t, y)`, row-major `n x n`.
+pub type JacFn<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
+/// The structural pattern of the Jacobian of the current mode (row-major `n x n`).
+pub type PatternFn<'a> = Box<dyn Fn(&mut [bool]) + 'a>;
+
+const MAX_ORDER: usize = 5;
+const NEWTON_MAXITER: usize = 4;
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 10.0;
+/// Step increases below this factor are skipped (each change costs a factorization).
+const MIN_GROWTH: f64 = 1.2;
+const KAPPA: [f64; MAX_ORDER + 1] = [0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0];
+/// The largest step is the run's span divided by this (as in `dopri.rs`: where nothing moves
+/// the error estimate is zero, and root functions driven by time signals must still be seen).
+const MAX_STEP_DIVISOR: f64 = 100.0;
+
+pub struct Bdf<'a> {
+    rhs: Rhs<'a>,
+    jac: JacFn<'a>,
+    roots: Rhs<'a>,
+    pattern: PatternFn<'a>,
+    n: usize,
+    rtol: f64,
+    atol: f64,
+    newton_tol: f64,
+    gamma: [f64; MAX_ORDER + 1],
+    alpha: [f64; MAX_ORDER + 1],
+    error_const: [f64; MAX_ORDER + 2],
+    t: f64,
+    t_old: f64,
+    y: Vec<f64>,
+    /// Backward differences `D_0..D_{MAX_ORDER+2}` of the interpolating polynomial.
+    d: Vec<Vec<f64>>,
+    dtmp: Vec<Vec<f64>>,
+    order: usize,
+    h_abs: f64,
+    h_max: f64,
+    n_equal_steps: usize,
+    jm: Vec<f64>,
+    jac_valid: bool,
+    newton: Vec<f64>,
+    lu: Lu,
+    lu_valid: bool,
+    pat: Vec<bool>,
+    t_stop: Option<f64>,
+    ypred: Vec<f64>,
+    psi: Vec<f64>,
+    corr: Vec<f64>,
+    ynew: Vec<f64>,
+    f: Vec<f64>,
+    dy: Vec<f64>,
+    /// `1 / (atol + rtol |y|)`: the error weights.
+    wt: Vec<f64>,
+    rf: RootFinder,
+    stats: SolverStats,
+}
+
+/// RMS norm of `x` weighted by `wt` (the inverse tolerance scale).
+fn norm(x: &[f64], wt: &[f64]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let s: f64 = x.iter().zip(wt).map(|(a, w)| (a * w).powi(2)).sum();
+    (s / x.len() as f64).sqrt()
+}
+
+/// `R(order, factor)` of Shampine and Reichelt (their eq. 2.5): `R[i][j] = prod_{m=1..i}
+/// (m - 1 - factor j) / m`, `R[0][j] = 1`.
+fn compute_r(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
+    let mut r = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    r[0][..=order].fill(1.0);
+    for i in 1..=order {
+        let (above, row) = r.split_at_mut(i);
+        let prev = &above[i - 1];
+        for (j, x) in row[0].iter_mut().enumerate().take(order + 1).skip(1) {
+            *x = prev[j] * (i as f64 - 1.0 - factor * j as f64) / i as f64;
+        }
+    }
+    r
+}
+
+impl<'a> Bdf<'a> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        rhs: Rhs<'a>,
+        jac: JacFn<'a>,
+        roots: Rhs<'a>,
+        pattern: PatternFn<'a>,
+        n_roots: usize,
+        t0: f64,
+        y0: &[f64],
+        dy0: &[f64],
+        rtol: f64,
+        atol: f64,
+        span: f64,
+    ) -> Self {
+        let n = y0.len();
+        let z = || vec![0.0; n];
+        let mut gamma = [0.0; MAX_ORDER + 1];
+        let mut alpha = [0.0; MAX_ORDER + 1];
+        let mut error_const = [0.0; MAX_ORDER + 2];
+        for k in 1..=MAX_ORDER {
+            gamma[k] = gamma[k - 1] + 1.0 / k as f64;
+        }
+        for k in 0..=MAX_ORDER {
+            alpha[k] = (1.0 - KAPPA[k]) * gamma[k];
+            error_const[k] = KAPPA[k] * gamma[k] + 1.0 / (k + 1) as f64;
+        }
+        error_const[MAX_ORDER + 1] = 1.0 / (MAX_ORDER + 2) as f64;
+        let mut b = Bdf {
+            rhs,
+            jac,
+            roots,
+            pattern,
+            n,
+            rtol,
+            atol,
+            newton_tol: (10.0 * f64::EPSILON / rtol).max(0.03f64.min(rtol.sqrt())),
+            gamma,
+            alpha,
+            error_const,
+            t: t0,
+            t_old: t0,
+            y: y0.to_vec(),
+            d: (0..MAX_ORDER + 3).map(|_| z()).collect(),
+            dtmp: (0..MAX_ORDER + 1).map(|_| z()).collect(),
+            order: 1,
+            h_abs: 0.0,
+            h_max: (span.abs() / MAX_STEP_DIVISOR).max(1e-12),
+            n_equal_steps: 0,
+            jm: vec![0.0; n * n],
+            jac_valid: false,
+            newton: vec![0.0; n * n],
+            lu: Lu::new(n),
+            lu_valid: false,
+            pat: vec![false; n * n],
+            t_stop: None,
+            ypred: z(),
+            psi: z(),
+            corr: z(),
+            ynew: z(),
+            f: z(),
+            dy: z(),
+            wt: z(),
+            // the BDF's steps are accuracy-bound and short: the root functions are compared at the
+            // step ends (as diffsol and CVODE do)
+            rf: RootFinder::new(n_roots, n, 1),
+            stats: SolverStats::default(),
+        };
+        b.fresh_start(dy0);
+        b
+    }
+
+    /// Order 1 from `(t, y)` with `f(t, y) = dy0`: initial step (Hairer, Norsett and Wanner I,
+    /// II.4), a new Jacobian and a new analysis of its pattern (the mode may have changed).
+    fn fresh_start(&mut self, dy0: &[f64]) {
+        let h = self.initial_step(dy0);
+        self.h_abs = h;
+        self.order = 1;
+        self.n_equal_steps = 0;
+        self.d.iter_mut().for_each(|v| v.fill(0.0));
+        self.d[0].copy_from_slice(&self.y);
+        for (d1, f) in self.d[1].iter_mut().zip(dy0) {
+            *d1 = h * f;
+        }
+        self.jac_valid = false;
+        self.lu_valid = false;
+        (self.pattern)(&mut self.pat);
+        for i in 0..self.n {
+            self.pat[i * self.n + i] = true;
+        }
+        self.lu.analyse(&self.pat);
+        self.t_old = self.t;
+        self.rf.start(&*self.roots, self.t, &self.y);
+    }
+
+    fn initial_step(&mut self, f0: &[f64]) -> f64 {
+        for (s, y) in self.wt.iter_mut().zip(&self.y) {
+            *s = 1.0 / (self.atol + self.rtol * y.abs());
+        }
+        let d0 = norm(&self.y, &self.wt);
+        let d1 = norm(f0, &self.wt);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        }
+        .min(self.h_max);
+        for ((p, y), f) in self.ynew.iter_mut().zip(&self.y).zip(f0) {
+            *p = y + h0 * f;
+        }
+        (self.rhs)(self.t + h0, &self.ynew, &mut self.f);
+        for (d, (a, b)) in self.dy.iter_mut().zip(self.f.iter().zip(f0)) {
+            *d = a - b;
+        }
+        let d2 = norm(&self.dy, &self.wt) / h0;
+        let h1 = if d1.max(d2) <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / d1.max(d2)).sqrt()
+        };
+        (100.0 * h0).min(h1).min(self.h_max)
+    }
+
+    /// Rescale the differences to a new step `factor * h` (`D := (R U)' D`).
+    fn change_d(&mut self, factor: f64) {
+        let k = self.order;
+        let r = compute_r(k, factor);
+        let u = compute_r(k, 1.0);
+        let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+        for i in 0..=k {
+            for j in 0..=k {
+                ru[i][j] = (0..=k).map(|m| r[i][m] * u[m][j]).sum();
+            }
+        }
+        for (j, tmp) in self.dtmp.iter_mut().enumerate().take(k + 1) {
+            tmp.fill(0.0);
+            for (i, rui) in ru.iter().enumerate().take(k + 1) {
+                let c = rui[j];
+                for (t, d) in tmp.iter_mut().zip(&self.d[i]) {
+                    *t += c * d;
+                }
+            }
+        }
+        for j in 0..=k {
+            self.d[j].copy_from_slice(&self.dtmp[j]);
+        }
+        self.n_equal_steps = 0;
+        self.lu_valid = false;
+    }
+
+    /// The iteration matrix `I - c J`, factored.
+    fn factor(&mut self, c: f64) -> bool {
+        let n = self.n;
+        for i in 0..n {
+            for j in 0..n {
+                let k = i * n + j;
+                self.newton[k] = if i == j { 1.0 } else { 0.0 } - c * self.jm[k];
+            }
+        }
+        self.lu_valid = self.lu.factor(&self.newton).is_ok();
+        self.stats.factorizations += 1;
+        self.lu_valid
+    }
+
+    /// Newton iteration for the corrector at `t_new`; `ynew` and `corr` (= y - y_p) out.
+    /// Returns (converged, iterations).
+    fn newton_solve(&mut self, t_new: f64, c: f64) -> (bool, usize) {
+        self.ynew.copy_from_slice(&self.ypred);
+        self.corr.fill(0.0);
+        let mut old_norm: Option<f64> = None;
+        for k in 0..NEWTON_MAXITER {
+            (self.rhs)(t_new, &self.ynew, &mut self.f);
+            if !self.f.iter().all(|x| x.is_finite()) {
+                return (false, k + 1);
+            }
+            for i in 0..self.n {
+                self.dy[i] = c * self.f[i] - self.psi[i] - self.corr[i];
+            }
+            self.lu.solve(&mut self.dy);
+            let dy_norm = norm(&self.dy, &self.wt);
+            let rate = old_norm.map(|o| dy_norm / o);
+            if let Some(r) = rate {
+                let left = (NEWTON_MAXITER - k) as i32;
+                if r >= 1.0 || r.powi(left) / (1.0 - r) * dy_norm > self.newton_tol {
+                    return (false, k + 1);
+                }
+            }
+            for i in 0..self.n {
+                self.ynew[i] += self.dy[i];
+                self.corr[i] += self.dy[i];
+            }
+            if dy_norm == 0.0 || rate.is_some_and(|r| r / (1.0 - r) * dy_norm < self.newton_tol) {
+                return (true, k + 1);
+            }
+            old_norm = Some(dy_norm);
+        }
+        (false, NEWTON_MAXITER)
+    }
+
+    /// One accepted step (scipy's `_step_impl`): returns whether the stop time was reached.
+    fn advance(&mut self) -> Result<bool, String> {
+        let min_step = 10.0 * (next_up(self.t) - self.t);
+        if self.h_abs > self.h_max {
+            let f = self.h_max / self.h_abs;
+            self.change_d(f);
+            self.h_abs = self.h_max;
+        }
+        let mut current_jac = false;
+        if !self.jac_valid {
+            let y = std::mem::take(&mut self.y);
+            self.compute_jac(self.t, &y);
+            self.y = y;
+            current_jac = true;
+        }
+        loop {
+            if self.h_abs < min_step || !self.h_abs.is_finite() {
+                return Err(format!(
+                    "step size {:e} too small at t = {}",
+                    self.h_abs, self.t
+                ));
+            }
+            let mut t_new = self.t + self.h_abs;
+            let mut hits_stop = false;
+            if let Some(ts) = self.t_stop {
+                // a step that would end within 0.1 % of it is stretched to the stop time
+                if t_new > ts - 1e-3 * self.h_abs {
+                    let f = (ts - self.t) / self.h_abs;
+                    self.change_d(f);
+                    self.h_abs = ts - self.t;
+                    t_new = ts;
+                    hits_stop = true;
+                }
+            }
+            let k = self.order;
+            self.predict(k);
+            let c = self.h_abs / self.alpha[k];
+            let (converged, iters) = loop {
+                if !self.lu_valid && !self.factor(c) {
+                    break (false, 0);
+                }
+                let (ok, it) = self.newton_solve(t_new, c);
+                self.stats.newton_iterations += it;
+                if ok || current_jac {
+                    break (ok, it);
+                }
+                let yp = std::mem::take(&mut self.ypred);
+                self.compute_jac(t_new, &yp);
+                self.ypred = yp;
+                current_jac = true;
+            };
+            if !converged {
+                self.stats.newton_failures += 1;
+                self.h_abs *= 0.5;
+                self.change_d(0.5);
+                continue;
+            }
+            let safety =
+                0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iters) as f64;
+            for (s, y) in self.wt.iter_mut().zip(&self.ynew) {
+                *s = 1.0 / (self.atol + self.rtol * y.abs());
+            }
+            let err = self.error_const[k] * norm(&self.corr, &self.wt);
+            if err > 1.0 {
+                self.stats.error_test_failures += 1;
+                let f = MIN_FACTOR.max(safety * err.powf(-1.0 / (k as f64 + 1.0)));
+                self.h_abs *= f;
+                self.change_d(f);
+                continue;
+            }
+            self.accept(t_new, err, safety);
+            return Ok(hits_stop);
+        }
+    }
+
+    fn compute_jac(&mut self, t: f64, y: &[f64]) {
+        (self.jac)(t, y, &mut self.jm);
+        self.stats.jacobian_evaluations += 1;
+        self.jac_valid = true;
+        self.lu_valid = false;
+    }
+
+    /// Predictor, its error weights and `psi` for order `k`.
+    fn predict(&mut self, k: usize) {
+        self.ypred.fill(0.0);
+        for dj in &self.d[..=k] {
+            for (p, x) in self.ypred.iter_mut().zip(dj) {
+                *p += x;
+            }
+        }
+        for (s, y) in self.wt.iter_mut().zip(&self.ypred) {
+            *s = 1.0 / (self.atol + self.rtol * y.abs());
+        }
+        self.psi.fill(0.0);
+        for j in 1..=k {
+            let g = self.gamma[j] / self.alpha[k];
+            for (p, x) in self.psi.iter_mut().zip(&self.d[j]) {
+                *p += g * x;
+            }
+        }
+    }
+
+    /// Update the differences with the accepted step and choose the next order and step.
+    fn accept(&mut self, t_new: f64, err: f64, safety: f64) {
+        let k = self.order;
+        self.stats.steps += 1;
+        self.n_equal_steps += 1;
+        self.t_old = self.t;
+        self.t = t_new;
+        self.y.copy_from_slice(&self.ynew);
+        // D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with corr = D^{k+1} y_n
+        for i in 0..self.n {
+            self.d[k + 2][i] = self.corr[i] - self.d[k + 1][i];
+            self.d[k + 1][i] = self.corr[i];
+        }
+        for j in (0..=k).rev() {
+            let (lo, hi) = self.d.split_at_mut(j + 1);
+            for (a, b) in lo[j].iter_mut().zip(&hi[0]) {
+                *a += b;
+            }
+        }
+        if self.n_equal_steps < k + 1 {
+            return;
+        }
+        let err_m = if k > 1 {
+            self.error_const[k - 1] * norm(&self.d[k], &self.wt)
+        } else {
+            f64::INFINITY
+        };
+        let err_p = if k < MAX_ORDER {
+            self.error_const[k + 1] * norm(&self.d[k + 2], &self.wt)
+        } else {
+            f64::INFINITY
+        };
+        let factors = [
+            err_m.powf(-1.0 / k as f64),
+            err.powf(-1.0 / (k as f64 + 1.0)),
+            err_p.powf(-1.0 / (k as f64 + 2.0)),
+        ];
+        let (best, fmax) =
+            factors
+                .iter()
+                .enumerate()
+                .fold((1, f64::NEG_INFINITY), |(bi, bf), (i, &f)| {
+                    if f > bf {
+                        (i, f)
+                    } else {
+                        (bi, bf)
+                    }
+                });
+        let factor = MAX_FACTOR.min(safety * fmax);
+        if best == 1 && (1.0..MIN_GROWTH).contains(&factor) {
+            // a small increase is not worth a new factorization (CVODE's threshold): keep the
+            // step, look again after k + 1 more steps
+            self.n_equal_steps = 0;
+            return;
+        }
+        self.order = k + best - 1;
+        self.h_abs *= factor;
+        self.change_d(factor);
+    }
+
+    fn dense(&self, t: f64, out: &mut [f64]) {
+        dense_output(&self.d, self.order, self.t, self.h_abs, t, out);
+    }
+}
+
+/// The interpolating polynomial of the last step at `t` (SciPy's `BdfDenseOutput`):
+/// `y(t) = D_0 + sum_{j=1..k} D_j prod_{m<j} (t - (t_n - m h)) / ((m + 1) h)`.
+fn dense_output(d: &[Vec<f64>], k: usize, tn: f64, h: f64, t: f64, out: &mut [f64]) {
+    out.copy_from_slice(&d[0]);
+    let mut p = 1.0;
+    for (m, dj) in d.iter().enumerate().take(k + 1).skip(1) {
+        let shift = tn - h * (m - 1) as f64;
+        p *= (t - shift) / (h * m as f64);
+        for (o, x) in out.iter_mut().zip(dj) {
+            *o += p * x;
+        }
+    }
+}
+
+/// The next representable number above `x`.
+fn next_up(x: f64) -> f64 {
+    let b = x.to_bits();
+    f64::from_bits(if x >= 0.0 { b + 1 } else { b - 1 })
+}
+
+impl Integrator for Bdf<'_> {
+    fn t(&self) -> f64 {
+        self.t
+    }
+    fn state(&self, y: &mut [f64]) {
+        y.copy_from_slice(&self.y);
+    }
+    fn step(&mut self) -> Result<StepOutcome, String> {
+        if self.t_stop.is_some_and(|ts| ts <= self.t) {
+            return Ok(StepOutcome::Stop);
+        }
+        let hits_stop = self.advance()?;
+        let (d, k, tn, h) = (&self.d, self.order, self.t, self.h_abs);
+        let interp = |t: f64, y: &mut [f64]| dense_output(d, k, tn, h, t, y);
+        if let Some((tr, i)) =
+            self.rf
+                .after_step(&*self.roots, &interp, self.t_old, self.t, &self.y)
+        {
+            return Ok(StepOutcome::Root(tr, i));
+        }
+        Ok(if hits_stop {
+            StepOutcome::Stop
+        } else {
+            StepOutcome::Internal
+        })
+    }
+    fn set_stop_time(&mut self, t: f64) -> Result<(), String> {
+        if t <= self.t {
+            return Err(format!(
+                "stop time {t} is not after the current time {}",
+                self.t
+            ));
+        }
+        self.t_stop = Some(t);
+        Ok(())
+    }
+    fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String> {
+        let tol = 1e-9 * (self.t - self.t_old).max(1e-300);
+        if t < self.t_old - tol || t > self.t + tol {
+            return Err(format!(
+                "interpolation at {t} outside the last step [{}, {}]",
+                self.t_old, self.t
+            ));
+        }
+        if self.t == self.t_old {
+            y.copy_from_slice(&self.y);
+        } else {
+            self.dense(t, y);
+        }
+        Ok(())
+    }
+    fn move_back(&mut self, t: f64) -> Result<(), String> {
+        let mut y = std::mem::take(&mut self.ynew);
+        self.interpolate(t, &mut y)?;
+        self.y.copy_from_slice(&y);
+        self.ynew = y;
+        self.t = t;
+        Ok(())
+    }
+    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String> {
+        self.t = t;
+        self.y.copy_from_slice(y);
+        self.t_stop = None;
+        self.fresh_start(dy);
+        Ok(())
+    }
+    fn stats(&self) -> SolverStats {
+        self.stats.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type F = fn(f64, &[f64], &mut [f64]);
+
+    fn solver<'a>(f: F, jac: F, y0: &[f64], rtol: f64, atol: f64, span: f64) -> Bdf<'a> {
+        let n = y0.len();
+        let mut dy0 = vec![0.0; n];
+        f(0.0, y0, &mut dy0);
+        Bdf::new(
+            Box::new(f),
+            Box::new(jac),
+            Box::new(|_, _, _| {}),
+            Box::new(|p: &mut [bool]| p.fill(true)),
+            0,
+            0.0,
+            y0,
+            &dy0,
+            rtol,
+            atol,
+            span,
+        )
+    }
+
+    fn run_to(b: &mut Bdf, t_end: f64) {
+        b.set_stop_time(t_end).unwrap();
+        while !matches!(b.step().unwrap(), StepOutcome::Stop) {}
+    }
+
+    #[test]
+    fn exponential_decay_to_tolerance() {
+        let f: F = |_, y, d| d[0] = -y[0];
+        let j: F = |_, _, m| m[0] = -1.0;
+        let mut b = solver(f, j, &[1.0], 1e-8, 1e-12, 10.0);
+        run_to(&mut b, 10.0);
+        let mut y = [0.0];
+        b.state(&mut y);
+        let exact = (-10f64).exp();
+        assert!(
+            (y[0] - exact).abs() < 1e-7 * exact.max(1e-3),
+            "{} vs {exact}",
+            y[0]
+        );
+        assert_eq!(b.t(), 10.0);
+        assert_eq!(b.stats().newton_failures, 0);
+    }
+
+    #[test]
+    fn dense_output_between_steps_is_accurate() {
+        // y'' = -y as a system: the interpolant (rescaled after every step-size and order
+        // change) against cos/sin at the middle of every step, to the tolerance's order
+        let f: F = |_, y, d| {
+            d[0] = y[1];
+            d[1] = -y[0];
+        };
+        let j: F = |_, _, m| m.copy_from_slice(&[0.0, 1.0, -1.0, 0.0]);
+        let mut b = solver(f, j, &[1.0, 0.0], 1e-8, 1e-10, 10.0);
+        b.set_stop_time(10.0).unwrap();
+        let (mut worst, mut steps, mut y) = (0.0f64, 0, [0.0; 2]);
+        loop {
+            let t0 = b.t();
+            let out = b.step().unwrap();
+            let tm = 0.5 * (t0 + b.t());
+            b.interpolate(tm, &mut y).unwrap();
+            worst = worst
+                .max((y[0] - tm.cos()).abs())
+                .max((y[1] + tm.sin()).abs());
+            steps += 1;
+            if matches!(out, StepOutcome::Stop) {
+                break;
+            }
+        }
+        assert!(
+            worst < 1e-6,
+            "worst interpolation error {worst:e} over {steps} steps"
+        );
+        assert!(b.stats().factorizations < steps, "{:?}", b.stats());
+    }
+
+    /// Robertson's chemical kinetics (Hairer and Wanner II, section IV.1), the classic stiff
+    /// test; reference values at t = 40 from Hairer and Wanner's RADAU5 at tight tolerance:
+    /// y1 = 0.7158270687, y2 = 9.185534765e-6, y3 = 0.2841637457.
+    #[test]
+    fn robertson_stiff_kinetics() {
+        let f: F = |_, y, d| {
+            d[0] = -0.04 * y[0] + 1e4 * y[1] * y[2];
+            d[1] = 0.04 * y[0] - 1e4 * y[1] * y[2] - 3e7 * y[1] * y[1];
+            d[2] = 3e7 * y[1] * y[1];
+        };
+        let j: F = |_, y, m| {
+            m.copy_from_slice(&[
+                -0.04,
+                1e4 * y[2],
+                1e4 * y[1],
+                0.04,
+                -1e4 * y[2] - 6e7 * y[1],
+                -1e4 * y[1],
+                0.0,
+                6e7 * y[1],
+                0.0,
+            ]);
+        };
+        let mut b = solver(f, j, &[1.0, 0.0, 0.0], 1e-6, 1e-10, 40.0);
+        run_to(&mut b, 40.0);
+        let mut y = [0.0; 3];
+        b.state(&mut y);
+        let r = [0.7158270687, 9.185534765e-6, 0.2841637457];
+        for k in 0..3 {
+            assert!(
+                ((y[k] - r[k]) / r[k]).abs() < 1e-4,
+                "y{k} = {} vs {}",
+                y[k],
+                r[k]
+            );
+        }
+        // a stiff problem in few steps: an explicit method needs ~1e5 here
+        let s = b.stats();
+        assert!(s.steps < 400, "{s:?}");
+    }
+
+    #[test]
+    fn dense_output_and_root() {
+        // y' = 1: root of y - 0.37 at t = 0.37, found on the interpolant
+        let f: F = |_, _, d| d[0] = 1.0;
+        let j: F = |_, _, m| m[0] = 0.0;
+        let mut dy0 = [0.0];
+        f(0.0, &[0.0], &mut dy0);
+        let mut b = Bdf::new(
+            Box::new(f),
+            Box::new(j),
+            Box::new(|_, y: &[f64], r: &mut [f64]| r[0] = y[0] - 0.37),
+            Box::new(|p: &mut [bool]| p.fill(true)),
+            1,
+            0.0,
+            &[0.0],
+            &dy0,
+            1e-8,
+            1e-10,
+            1.0,
+        );
+        b.set_stop_time(1.0).unwrap();
+        loop {
+            match b.step().unwrap() {
+                StepOutcome::Root(t, 0) => {
+                    assert!((t - 0.37).abs() < 1e-12, "{t}");
+                    b.move_back(t).unwrap();
+                    let mut y = [0.0];
+                    b.state(&mut y);
+                    assert!((y[0] - 0.37).abs() < 1e-12);
+                    break;
+                }
+                StepOutcome::Stop => panic!("root missed"),
+                _ => {}
+            }
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! State-event location shared by the integrators: after each accepted step the root functions
+//! are sampled on the step's interpolant, and the earliest sign change is located by the
+//! Illinois method (a regula falsi that halves the retained end's value when the same end is
+//! kept twice; Dowell and Jarratt, BIT 11, 1971).
+//!
+//! Samples inside the step (the explicit method's long steps use the quarter points) catch a
+//! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
+//! for a while).
+
+/// `g(t, y)`: the root functions at a state.
+pub type RootFn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
+
+/// Buffers of the root search (no allocation per step).
+pub struct RootFinder {
+    n: usize,
+    /// The root functions are compared at this many equal sub-intervals of every step.
+    samples: usize,
+    /// The root functions at the start of the current step.
+    g0: Vec<f64>,
+    g1: Vec<f64>,
+    gm: Vec<f64>,
+    ga: Vec<f64>,
+    gq: Vec<f64>,
+    ybuf: Vec<f64>,
+}
+
+impl RootFinder {
+    pub fn new(n_roots: usize, n_y: usize, samples: usize) -> Self {
+        let z = || vec![0.0; n_roots];
+        RootFinder {
+            n: n_roots,
+            samples: samples.max(1),
+            g0: z(),
+            g1: z(),
+            gm: z(),
+            ga: z(),
+            gq: z(),
+            ybuf: vec![0.0; n_y],
+        }
+    }
+
+    /// The root functions at a (re)start.
+    pub fn start(&mut self, g: &RootFn, t: f64, y: &[f64]) {
+        if self.n > 0 {
+            g(t, y, &mut self.g0);
+        }
+    }
+
+    /// After an accepted step `[t0, t1]` ending in `y1`, with its interpolant `interp`: the
+    /// earliest root (time, index) and the start values of the next step.
+    pub fn after_step(
+        &mut self,
+        g: &RootFn,
+        interp: &dyn Fn(f64, &mut [f64]),
+        t0: f64,
+        t1: f64,
+        y1: &[f64],
+    ) -> Option<(f64, usize)> {
+        if self.n == 0 {
+            return None;
+        }
+        g(t1, y1, &mut self.g1);
+        let mut found = None;
+        self.ga.copy_from_slice(&self.g0);
+        let mut ta = t0;
+        let m = self.samples;
+        for q in 1..=m {
+            let tq = if q == m {
+                self.gq.copy_from_slice(&self.g1);
+                t1
+            } else {
+                let tq = t0 + (t1 - t0) * q as f64 / m as f64;
+                interp(tq, &mut self.ybuf);
+                g(tq, &self.ybuf, &mut self.gq);
+                tq
+            };
+            found = self.earliest(g, interp, ta, tq);
+            if found.is_some() {
+                break;
+            }
+            std::mem::swap(&mut self.ga, &mut self.gq);
+            ta = tq;
+        }
+        std::mem::swap(&mut self.g0, &mut self.g1);
+        found
+    }
+
+    /// The earliest sign change of any root function on `[t_a, t_b]` (values `ga`, `gq`).
+    fn earliest(
+        &mut self,
+        g: &RootFn,
+        interp: &dyn Fn(f64, &mut [f64]),
+        t_a: f64,
+        t_b: f64,
+    ) -> Option<(f64, usize)> {
+        let mut best: Option<(f64, usize)> = None;
+        for r in 0..self.n {
+            let (a0, b0) = (self.ga[r], self.gq[r]);
+            let crossed = a0 != 0.0 && (b0 == 0.0 || (a0 < 0.0) != (b0 < 0.0));
+            if !crossed {
+                continue;
+            }
+            let tb = self.illinois(g, interp, r, (t_a, a0), (t_b, b0));
+            if best.is_none_or(|(tbest, _)| tb < tbest) {
+                best = Some((tb, r));
+            }
+        }
+        best
+    }
+
+    /// Illinois iteration on root function `r` over a bracket; returns the right end of the
+    /// final bracket (the sign has changed there).
+    fn illinois(
+        &mut self,
+        g: &RootFn,
+        interp: &dyn Fn(f64, &mut [f64]),
+        r: usize,
+        (mut ta, mut ga): (f64, f64),
+        (mut tb, mut gb): (f64, f64),
+    ) -> f64 {
+        let mut side = 0i8;
+        for _ in 0..100 {
+            if gb == 0.0 || (tb - ta) <= 4.0 * f64::EPSILON * tb.abs().max(1.0) {
+                break;
+            }
+            let tm = (tb - (gb * (tb - ta) / (gb - ga))).clamp(ta, tb);
+            interp(tm, &mut self.ybuf);
+            g(tm, &self.ybuf, &mut self.gm);
+            let gmv = self.gm[r];
+            if gmv == 0.0 {
+                return tm;
+            }
+            if (gmv < 0.0) == (ga < 0.0) {
+                ta = tm;
+                ga = gmv;
+                if side == -1 {
+                    gb *= 0.5;
+                }
+                side = -1;
+            } else {
+                tb = tm;
+                gb = gmv;
+                if side == 1 {
+                    ga *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        tb
+    }
+}
