@@ -350,7 +350,15 @@ impl<'a> Bdf<'a> {
             let c = self.h_abs / self.alpha[k];
             let (converged, iters) = loop {
                 if !self.lu_valid && !self.factor(c) {
-                    break (false, 0);
+                    if current_jac {
+                        break (false, 0);
+                    }
+                    // singular with a stale Jacobian: try a fresh one before a smaller step
+                    let yp = std::mem::take(&mut self.ypred);
+                    self.compute_jac(t_new, &yp);
+                    self.ypred = yp;
+                    current_jac = true;
+                    continue;
                 }
                 let (ok, it) = self.newton_solve(t_new, c);
                 self.stats.newton_iterations += it;
@@ -461,8 +469,10 @@ impl<'a> Bdf<'a> {
                         (bi, bf)
                     }
                 });
-        let factor = MAX_FACTOR.min(safety * fmax);
-        if best == 1 && (1.0..MIN_GROWTH).contains(&factor) {
+        // capped here rather than at the next step: a growth that the cap takes back would
+        // cost a factorization for nothing
+        let factor = MAX_FACTOR.min(safety * fmax).min(self.h_max / self.h_abs);
+        if best == 1 && factor > 1.0 - 1e-12 && factor < MIN_GROWTH {
             // a small increase is not worth a new factorization (CVODE's threshold): keep the
             // step, look again after k + 1 more steps
             self.n_equal_steps = 0;
@@ -555,6 +565,9 @@ impl Integrator for Bdf<'_> {
         self.y.copy_from_slice(&y);
         self.ynew = y;
         self.t = t;
+        // the differences are centred on the old step end: until the restart that follows
+        // an event, the state is the only valid interpolant
+        self.t_old = t;
         Ok(())
     }
     fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String> {

@@ -804,6 +804,11 @@ impl System {
         ws.yp = yp;
     }
 
+    /// Force evaluations per Jacobian (the column groups of `jacobian.rs`), plus the base.
+    pub fn jacobian_groups(&self) -> usize {
+        self.colors.len()
+    }
+
     /// The structural pattern of [`System::jacobian`] in the current mode (row-major).
     pub fn jacobian_pattern(&self, pat: &mut [bool]) {
         let ny = self.n_y;

@@ -129,8 +129,9 @@ pub const GROUND: FlangeId = FlangeId(0);
 pub struct Network {
     /// Node of each flange (`None`: ground).
     node_of: Vec<Option<usize>>,
-    /// `v = T u` (N x n).
-    pub t: DMatrix<f64>,
+    /// `v = T u` (N x n). Private: elements see velocities only through [`Network::row`],
+    /// which records what they touch (the Jacobian's structure).
+    t: DMatrix<f64>,
     /// Reduced mass matrix `M = T' diag(m) T` (n x n) and its inverse.
     pub mass: DMatrix<f64>,
     pub mass_inv: DMatrix<f64>,

@@ -96,7 +96,12 @@ impl RootFinder {
         let mut best: Option<(f64, usize)> = None;
         for r in 0..self.n {
             let (a0, b0) = (self.ga[r], self.gq[r]);
-            let crossed = a0 != 0.0 && (b0 == 0.0 || (a0 < 0.0) != (b0 < 0.0));
+            // a non-finite value is no sign change (a root function that is NaN somewhere is
+            // the element's error, not an event)
+            let crossed = a0.is_finite()
+                && b0.is_finite()
+                && a0 != 0.0
+                && (b0 == 0.0 || (a0 < 0.0) != (b0 < 0.0));
             if !crossed {
                 continue;
             }
@@ -123,12 +128,19 @@ impl RootFinder {
             if gb == 0.0 || (tb - ta) <= 4.0 * f64::EPSILON * tb.abs().max(1.0) {
                 break;
             }
-            let tm = (tb - (gb * (tb - ta) / (gb - ga))).clamp(ta, tb);
+            // max/min, not clamp: clamp panics on NaN bounds
+            let tm = (tb - (gb * (tb - ta) / (gb - ga))).max(ta).min(tb);
+            if !tm.is_finite() {
+                return tb;
+            }
             interp(tm, &mut self.ybuf);
             g(tm, &self.ybuf, &mut self.gm);
             let gmv = self.gm[r];
             if gmv == 0.0 {
                 return tm;
+            }
+            if !gmv.is_finite() {
+                return tb;
             }
             if (gmv < 0.0) == (ga < 0.0) {
                 ta = tm;
@@ -147,5 +159,38 @@ impl RootFinder {
             }
         }
         tb
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn locates_a_linear_root_and_ignores_nan() {
+        let mut rf = RootFinder::new(2, 1, 1);
+        // y(t) = t on [0, 1]; root 0: y - 0.3; root 1: NaN beyond 0.5 (an element's error)
+        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
+            r[0] = y[0] - 0.3;
+            r[1] = if y[0] > 0.5 { f64::NAN } else { -1.0 };
+        };
+        let interp = |t: f64, y: &mut [f64]| y[0] = t;
+        rf.start(&g, 0.0, &[0.0]);
+        let found = rf.after_step(&g, &interp, 0.0, 1.0, &[1.0]);
+        let (t, i) = found.expect("root 0 found");
+        assert_eq!(i, 0);
+        assert!((t - 0.3).abs() < 1e-14, "{t}");
+        // a NaN inside the bracket ends the search without a panic
+        let g2 = |t: f64, _y: &[f64], r: &mut [f64]| {
+            r[0] = if (0.2..0.8).contains(&t) {
+                f64::NAN
+            } else {
+                t - 0.5
+            };
+            r[1] = 1.0;
+        };
+        rf.start(&g2, 0.0, &[0.0]);
+        let found = rf.after_step(&g2, &interp, 0.0, 1.0, &[1.0]);
+        assert!(found.is_some_and(|(t, _)| (0.0..=1.0).contains(&t)));
     }
 }

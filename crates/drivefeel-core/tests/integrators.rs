@@ -100,4 +100,8 @@ fn chain40_newton_matrix_is_banded() {
     lu.analyse(&pat);
     let (kl, ku) = lu.bandwidths();
     assert!(lu.is_banded() && kl <= 3 && ku <= 3, "{kl} {ku}");
+    // a spring reaches two velocities and its twist: a handful of groups for 79 columns
+    let g = sys.jacobian_groups();
+    eprintln!("chain40: {n} states, {g} column groups, bandwidths ({kl}, {ku})");
+    assert!(g <= 8, "{g} groups");
 }
