@@ -25,7 +25,7 @@
 //! pattern that the system gives. Dense output is the interpolating polynomial of the last
 //! step. No allocation per step.
 
-use crate::integrator::{Integrator, StepOutcome};
+use crate::integrator::{check_in_step, checked_stop, Integrator, StepOutcome};
 use crate::linalg::Lu;
 use crate::result::SolverStats;
 use crate::roots::RootFinder;
@@ -535,23 +535,11 @@ impl Integrator for Bdf<'_> {
         })
     }
     fn set_stop_time(&mut self, t: f64) -> Result<(), String> {
-        if t <= self.t {
-            return Err(format!(
-                "stop time {t} is not after the current time {}",
-                self.t
-            ));
-        }
-        self.t_stop = Some(t);
+        self.t_stop = Some(checked_stop(t, self.t)?);
         Ok(())
     }
     fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String> {
-        let tol = 1e-9 * (self.t - self.t_old).max(1e-300);
-        if t < self.t_old - tol || t > self.t + tol {
-            return Err(format!(
-                "interpolation at {t} outside the last step [{}, {}]",
-                self.t_old, self.t
-            ));
-        }
+        check_in_step(t, self.t_old, self.t)?;
         if self.t == self.t_old {
             y.copy_from_slice(&self.y);
         } else {

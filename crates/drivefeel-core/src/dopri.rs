@@ -16,7 +16,7 @@
 //! integrator still works, with many steps). The RHS is called through boxed closures; the
 //! stages live in preallocated vectors (no allocation per step).
 
-use crate::integrator::{Integrator, StepOutcome};
+use crate::integrator::{check_in_step, checked_stop, Integrator, StepOutcome};
 use crate::result::SolverStats;
 use crate::roots::RootFinder;
 
@@ -324,24 +324,11 @@ impl Integrator for Dopri5<'_> {
         }
     }
     fn set_stop_time(&mut self, t: f64) -> Result<(), String> {
-        if t <= self.t {
-            return Err(format!(
-                "stop time {t} is not after the current time {}",
-                self.t
-            ));
-        }
-        self.t_stop = Some(t);
+        self.t_stop = Some(checked_stop(t, self.t)?);
         Ok(())
     }
     fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String> {
-        let t1 = self.t_old + self.h_old;
-        let tol = 1e-9 * self.h_old.max(1e-300);
-        if t < self.t_old - tol || t > t1 + tol {
-            return Err(format!(
-                "interpolation at {t} outside the last step [{}, {t1}]",
-                self.t_old
-            ));
-        }
+        check_in_step(t, self.t_old, self.t_old + self.h_old)?;
         self.eval_cont(t, y);
         Ok(())
     }

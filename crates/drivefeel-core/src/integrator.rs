@@ -36,6 +36,26 @@ pub trait Integrator {
     fn stats(&self) -> SolverStats;
 }
 
+/// `t` as the new stop time, which must lie after the current time `now`.
+pub fn checked_stop(t: f64, now: f64) -> Result<f64, String> {
+    if t <= now {
+        return Err(format!("stop time {t} is not after the current time {now}"));
+    }
+    Ok(t)
+}
+
+/// Whether a dense-output request `t` lies in the last step `[t0, t1]` (to a relative 1e-9 of
+/// the step).
+pub fn check_in_step(t: f64, t0: f64, t1: f64) -> Result<(), String> {
+    let tol = 1e-9 * (t1 - t0).max(1e-300);
+    if t < t0 - tol || t > t1 + tol {
+        return Err(format!(
+            "interpolation at {t} outside the last step [{t0}, {t1}]"
+        ));
+    }
+    Ok(())
+}
+
 /// The equations diffsol builds from our closures, on nalgebra dense vectors and matrices.
 pub trait DenseEqn:
     OdeEquationsImplicit<T = f64, V = NalgebraVec<f64>, M = NalgebraMat<f64>, C = NalgebraContext>

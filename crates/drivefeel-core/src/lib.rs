@@ -166,15 +166,7 @@ impl Model {
     /// `at = None` the initial state after the initial event iteration, `Some(t)` the state and
     /// friction modes at time `t` of a run from the start (with the file's settings).
     pub fn linearize(&self, at: Option<f64>) -> Result<linearize::Linearization> {
-        let c = &self.compiled;
-        let template = c.system.lock().map(|s| s.clone()).map_err(|_| {
-            Error::new(
-                ErrorKind::Solver,
-                "the model was poisoned by an earlier panic",
-            )
-        })?;
-        let (sys, y, t) = linearize::operating_point(template, &c.u0, &c.settings, at)
-            .map_err(|e| e.with_file(&c.file))?;
+        let (sys, y, t) = self.operating_point(at)?;
         Ok(linearize::linearize(&sys, t, &y))
     }
 }
