@@ -25,14 +25,14 @@
 //! pattern that the system gives. Dense output is the interpolating polynomial of the last
 //! step. No allocation per step.
 
-use crate::integrator::{check_in_step, checked_stop, Integrator, StepOutcome};
+use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
 use crate::linalg::Lu;
 use crate::result::SolverStats;
 use crate::roots::RootFinder;
 
-type Rhs<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
+type Rhs<'a> = Box<StateFn<'a>>;
 /// The Jacobian `df/dy` at `(t, y)`, row-major `n x n`.
-pub type JacFn<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
+pub type JacFn<'a> = Box<StateFn<'a>>;
 /// The structural pattern of the Jacobian of the current mode (row-major `n x n`).
 pub type PatternFn<'a> = Box<dyn Fn(&mut [bool]) + 'a>;
 

@@ -16,11 +16,11 @@
 //! integrator still works, with many steps). The RHS is called through boxed closures; the
 //! stages live in preallocated vectors (no allocation per step).
 
-use crate::integrator::{check_in_step, checked_stop, Integrator, StepOutcome};
+use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
 use crate::result::SolverStats;
 use crate::roots::RootFinder;
 
-type Rhs<'a> = Box<dyn Fn(f64, &[f64], &mut [f64]) + 'a>;
+type Rhs<'a> = Box<StateFn<'a>>;
 
 // Butcher tableau of DOPRI5 (Hairer, Norsett and Wanner, Table II.5.2).
 /// The largest step is the run's span divided by this.

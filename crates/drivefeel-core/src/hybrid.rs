@@ -18,7 +18,7 @@
 use crate::elements::{Ctx, Element};
 use crate::error::{Error, Result};
 use crate::friction::{Friction, Kind, Mode};
-use crate::jacobian::{color_columns, column_rows, Block, SparseCols};
+use crate::jacobian::{color_columns, column_rows, fd_step, Block, SparseCols};
 use crate::lossy_gear::LossyGear;
 use crate::network::Row;
 use crate::signals::Signals;
@@ -804,7 +804,7 @@ impl System {
         ws.yp = yp;
     }
 
-    /// Force evaluations per Jacobian (the column groups of `jacobian.rs`), plus the base.
+    /// The column groups of `jacobian.rs`: force evaluations per Jacobian besides the base one.
     pub fn jacobian_groups(&self) -> usize {
         self.colors.len()
     }
@@ -1500,12 +1500,6 @@ fn chol_of(s: &DMatrix<f64>, rows: &[usize]) -> Option<nalgebra::Cholesky<f64, n
         let dmax = d.iter().fold(0.0f64, |m, x| m.max(*x));
         d.iter().all(|x| *x > 1e-7 * dmax)
     })
-}
-
-/// The finite-difference step for a state of value `y`: about the square root of the machine
-/// epsilon, relative to `max(|y|, 1)`.
-fn fd_step(y: f64) -> f64 {
-    1.5e-8 * (1.0 + y.abs())
 }
 
 /// `yp = y + eps v` with the finite-difference step `eps = 1.5e-8 (1 + |y|max) / |v|max`

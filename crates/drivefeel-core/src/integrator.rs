@@ -36,6 +36,10 @@ pub trait Integrator {
     fn stats(&self) -> SolverStats;
 }
 
+/// `g(t, y, out)`: a function of the state written into `out` (a right-hand side, root
+/// functions, a row-major Jacobian), as the project's integrators take them.
+pub type StateFn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
+
 /// `t` as the new stop time, which must lie after the current time `now`.
 pub fn checked_stop(t: f64, now: f64) -> Result<f64, String> {
     if t <= now {

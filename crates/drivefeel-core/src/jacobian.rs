@@ -11,6 +11,12 @@
 
 use nalgebra::DMatrix;
 
+/// The finite-difference step for a state of value `y`: about the square root of the machine
+/// epsilon, relative to `1 + |y|`.
+pub fn fd_step(y: f64) -> f64 {
+    1.5e-8 * (1.0 + y.abs())
+}
+
 /// A matrix by columns without its zero entries.
 #[derive(Debug, Clone, Default)]
 pub struct SparseCols {

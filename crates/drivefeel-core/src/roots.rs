@@ -7,8 +7,7 @@
 //! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
 //! for a while).
 
-/// `g(t, y)`: the root functions at a state.
-pub type RootFn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
+use crate::integrator::StateFn as RootFn;
 
 /// Buffers of the root search (no allocation per step).
 pub struct RootFinder {

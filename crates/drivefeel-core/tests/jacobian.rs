@@ -6,6 +6,7 @@
 //! velocity its rows do not declare) shows as a difference here. Also: the pattern covers
 //! every nonzero entry.
 
+use drivefeel_core::jacobian::fd_step;
 use drivefeel_core::Model;
 use std::path::PathBuf;
 
@@ -44,7 +45,7 @@ fn compare(m: &Model, at: Option<f64>) -> (f64, usize) {
     let (mut yp, mut f0, mut fp) = (y.clone(), vec![0.0; n], vec![0.0; n]);
     sys.rhs(t, &y, &mut f0);
     for j in 0..n {
-        yp[j] = y[j] + 1.5e-8 * (1.0 + y[j].abs()); // the step of System::jacobian
+        yp[j] = y[j] + fd_step(y[j]); // the step of System::jacobian
         let d = yp[j] - y[j];
         sys.rhs(t, &yp, &mut fp);
         yp[j] = y[j];
