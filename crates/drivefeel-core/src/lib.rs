@@ -19,6 +19,7 @@ pub mod linearize;
 pub mod lossy_gear;
 pub mod model;
 pub mod network;
+pub mod newton_matrix;
 pub mod oil;
 pub mod result;
 pub mod roots;

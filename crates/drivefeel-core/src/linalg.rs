@@ -26,6 +26,9 @@ pub struct Lu {
     /// Dense: row-major `n x n`. Overwritten by the L and U factors, with the reciprocals of
     /// U's diagonal in place of the diagonal (both paths).
     store: Vec<f64>,
+    /// Dense: the factors again, column-major, so that both substitutions run down contiguous
+    /// columns (`axpy`, independent lanes) instead of along rows (`dot`, one chain of sums).
+    cols: Vec<f64>,
     /// At elimination step `k`, row `k` was interchanged with row `ipiv[k] >= k`.
     ipiv: Vec<usize>,
     /// Right-hand side in permuted order during `solve`.
@@ -49,6 +52,7 @@ impl Lu {
             kl: width,
             ku: width,
             store: vec![0.0; n * n],
+            cols: vec![0.0; n * n],
             ipiv: vec![0; n],
             work: vec![0.0; n],
             factored: false,
@@ -75,6 +79,11 @@ impl Lu {
             n * n
         };
         self.store = vec![0.0; len];
+        self.cols = if self.banded {
+            Vec::new()
+        } else {
+            vec![0.0; n * n]
+        };
         self.gather.clear();
         for (src, _) in pattern
             .iter()
@@ -99,10 +108,15 @@ impl Lu {
         for &(src, dst) in &self.gather {
             self.store[dst] = a[src];
         }
+        let n = self.n;
         let result = if self.banded {
-            band_factor(self.n, self.kl, self.ku, &mut self.store, &mut self.ipiv)
+            band_factor(n, self.kl, self.ku, &mut self.store, &mut self.ipiv)
         } else {
-            dense_factor(self.n, &mut self.store, &mut self.ipiv)
+            let r = dense_factor(n, &mut self.store, &mut self.ipiv);
+            if r.is_ok() {
+                transpose(n, &self.store, &mut self.cols);
+            }
+            r
         };
         self.factored = result.is_ok();
         result
@@ -128,7 +142,7 @@ impl Lu {
                 &mut self.work,
             );
         } else {
-            dense_solve(self.n, &self.store, &self.ipiv, &mut self.work);
+            dense_solve(self.n, &self.cols, &self.ipiv, &mut self.work);
         }
         for (&w, &p) in self.work.iter().zip(&self.perm) {
             b[p] = w;
@@ -321,6 +335,7 @@ fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
 
 /// Four partial sums: a single running sum is one long chain of dependent additions (the
 /// compiler may not reassociate floating point), four run in parallel.
+#[cfg(test)]
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len().min(y.len());
     let (x, y) = (&x[..n], &y[..n]);
@@ -475,16 +490,33 @@ fn dense_factor(n: usize, a: &mut [f64], ipiv: &mut [usize]) -> Result<(), usize
     Ok(())
 }
 
-fn dense_solve(n: usize, a: &[f64], ipiv: &[usize], b: &mut [f64]) {
+/// `a` row-major into `t` column-major.
+fn transpose(n: usize, a: &[f64], t: &mut [f64]) {
+    for (r, row) in a.chunks_exact(n).enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            t[c * n + r] = v;
+        }
+    }
+}
+
+/// dgetrs with the factors by columns (`cols[k n + i]` = entry (i, k)): the interchanges, then
+/// `L` (unit diagonal) and `U` column by column.
+fn dense_solve(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
     for (k, &p) in ipiv.iter().enumerate() {
         b.swap(k, p);
     }
-    for i in 0..n {
-        b[i] -= dot(&a[i * n..i * n + i], &b[..i]);
+    for k in 0..n {
+        let bk = b[k];
+        if bk != 0.0 {
+            axpy(&mut b[k + 1..], -bk, &cols[k * n + k + 1..(k + 1) * n]);
+        }
     }
-    for i in (0..n).rev() {
-        let s = dot(&a[i * n + i + 1..(i + 1) * n], &b[i + 1..]);
-        b[i] = (b[i] - s) * a[i * n + i]; // the reciprocal of U's diagonal
+    for k in (0..n).rev() {
+        b[k] *= cols[k * n + k]; // the reciprocal of U's diagonal
+        let bk = b[k];
+        if bk != 0.0 {
+            axpy(&mut b[..k], -bk, &cols[k * n..k * n + k]);
+        }
     }
 }
 

@@ -332,6 +332,15 @@ impl Signals {
         self.list.iter().position(|s| s.name == name)
     }
 
+    /// The value of signal `i` if it is a `Constant` (an input bound to it can hold the number,
+    /// and what an element derives from it is evaluated once).
+    pub fn constant(&self, i: usize) -> Option<f64> {
+        match self.list[i].kind {
+            Kind::Constant(k) => Some(k),
+            _ => None,
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.list.len()
     }

@@ -210,9 +210,6 @@ struct Corner {
     /// Suspension force up on the body and the corner lift rate.
     fs: f64,
     zd: f64,
-    /// Normal load before and after the clamp at 0.
-    fz_raw: f64,
-    fz: f64,
     /// Hub link force (forward on the hub) and link velocity `v_bp - v_h`.
     fh: f64,
     vrel: f64,
@@ -221,7 +218,8 @@ struct Corner {
     vsx: f64,
     fx: f64,
     m_rr: f64,
-    sigma: f64,
+    /// Normal load after the clamp at 0.
+    fz: f64,
 }
 
 fn parse_params(item: &Item) -> Result<Params> {
@@ -378,12 +376,13 @@ impl Chassis {
         ]
     }
 
-    fn corner(&self, i: usize, u: &[f64], x: &[f64], cos_g: f64) -> Corner {
+    /// Suspension force `F_s,i = F_s0,i - c z_i - d z_i'` of corner i with its lift rate, and
+    /// the normal load `F_z,i = F_s,i + m_u g cos(gamma)` before the clamp at 0.
+    fn load(&self, i: usize, body: &[f64; 4], x: &[f64], cos_g: f64) -> (f64, f64, f64) {
         let p = &self.p;
-        let [vx, vz, wth, wph] = self.body_rates(u);
+        let [_, vz, wth, wph] = *body;
         let (xi, yi) = self.xy[i];
-        let front = i < 2;
-        let (c, d) = if front {
+        let (c, d) = if i < 2 {
             (p.c_front, p.d_front)
         } else {
             (p.c_rear, p.d_rear)
@@ -391,9 +390,14 @@ impl Chassis {
         let zi = x[SZ] + xi * x[STH] + yi * x[SPH];
         let zd = vz + xi * wth + yi * wph;
         let fs = self.fs0[i] - c * zi - d * zd;
-        let fz_raw = fs + p.m_u * G * cos_g;
+        (fs, zd, fs + p.m_u * G * cos_g)
+    }
+
+    fn corner(&self, i: usize, body: &[f64; 4], u: &[f64], x: &[f64], cos_g: f64) -> Corner {
+        let p = &self.p;
+        let (fs, zd, fz_raw) = self.load(i, body, x, cos_g);
         let fz = fz_raw.max(0.0);
-        let v_bp = vx + (p.h - p.r) * wth;
+        let v_bp = body[0] + (p.h - p.r) * body[2];
         let vh = self.rows[HUB0 + i].dot(u);
         let vrel = v_bp - vh;
         let fh = p.c_hub * x[SHUB + i] + p.d_hub * vrel;
@@ -403,8 +407,6 @@ impl Chassis {
         Corner {
             fs,
             zd,
-            fz_raw,
-            fz,
             fh,
             vrel,
             vh,
@@ -412,7 +414,7 @@ impl Chassis {
             vsx,
             fx: t.fx(x[SKAPPA + i], fz),
             m_rr: p.c_rr * fz * p.r * (omega * p.r / p.v_eps).tanh(),
-            sigma: t.relaxation(fz),
+            fz,
         }
     }
 
@@ -449,7 +451,8 @@ impl Element for Chassis {
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
         let p = &self.p;
         let (sin_g, cos_g) = self.grade(c.sig);
-        let [vx, vz, wth, wph] = self.body_rates(c.u);
+        let body = self.body_rates(c.u);
+        let [vx, vz, wth, wph] = body;
         dx[SX] = vx;
         dx[SZ] = vz;
         dx[STH] = wth;
@@ -458,14 +461,16 @@ impl Element for Chassis {
         let mut f_z = -p.m * G * cos_g;
         let (mut m_th, mut m_ph) = (0.0, 0.0);
         for i in 0..4 {
-            let k = self.corner(i, c.u, x, cos_g);
+            let k = self.corner(i, &body, c.u, x, cos_g);
             let (xi, yi) = self.xy[i];
             f_z += k.fs;
             m_th += xi * k.fs - (p.h - p.r) * k.fh;
             m_ph += yi * k.fs;
             f_x -= k.fh;
             dx[SHUB + i] = k.vrel;
-            dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / k.sigma;
+            // the relaxation length only here: the power and the outputs do not need it
+            let sigma = p.tyres[i].relaxation(k.fz);
+            dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / sigma;
             self.rows[HUB0 + i].add_force(k.fh + k.fx - p.m_u * G * sin_g, f);
             self.rows[WHEEL0 + i].add_force(-k.fx * p.r - k.m_rr, f);
         }
@@ -481,8 +486,9 @@ impl Element for Chassis {
     fn roots(&self, c: &Ctx, x: &[f64], r: &mut [f64]) {
         // wheel lift: the clamp of F_z at 0 is a kink
         let (_, cos_g) = self.grade(c.sig);
+        let body = self.body_rates(c.u);
         for (i, ri) in r.iter_mut().enumerate().take(4) {
-            *ri = self.corner(i, c.u, x, cos_g).fz_raw;
+            *ri = self.load(i, &body, x, cos_g).2;
         }
     }
     fn stored_energy(&self, x: &[f64]) -> f64 {
@@ -498,11 +504,12 @@ impl Element for Chassis {
     fn power(&self, c: &Ctx, x: &[f64]) -> Power {
         let p = &self.p;
         let (sin_g, cos_g) = self.grade(c.sig);
-        let [vx, vz, _, _] = self.body_rates(c.u);
+        let body = self.body_rates(c.u);
+        let [vx, vz, _, _] = body;
         let mut source = -p.m * G * (sin_g * vx + cos_g * vz);
         let mut dissipated = self.aero(vx) * vx;
         for i in 0..4 {
-            let k = self.corner(i, c.u, x, cos_g);
+            let k = self.corner(i, &body, c.u, x, cos_g);
             let d = if i < 2 { p.d_front } else { p.d_rear };
             source -= p.m_u * G * sin_g * k.vh;
             // the tyre's power -F_x V_sx includes the carcass's stored energy (relaxation)
@@ -516,8 +523,9 @@ impl Element for Chassis {
     }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
         let (_, cos_g) = self.grade(c.sig);
-        let corner = |i: usize| self.corner(i, c.u, x, cos_g);
-        let v = self.rows[BODY].dot(c.u);
+        let body = self.body_rates(c.u);
+        let fz = |i: usize| self.load(i, &body, x, cos_g).2.max(0.0);
+        let v = body[0];
         match q {
             0 => v,
             1 => v * 3.6,
@@ -526,11 +534,11 @@ impl Element for Chassis {
             4 => x[STH],
             5 => x[SZ],
             6 => x[SPH],
-            7..=10 => corner(q - 7).fz,
-            11..=14 => corner(q - 11).fx,
+            7..=10 => fz(q - 7),
+            11..=14 => self.corner(q - 11, &body, c.u, x, cos_g).fx,
             15..=18 => x[SKAPPA + q - 15],
-            19 => corner(0).fz + corner(1).fz,
-            20 => corner(2).fz + corner(3).fz,
+            19 => fz(0) + fz(1),
+            20 => fz(2) + fz(3),
             _ => self.rows[WHEEL0 + q - 21].dot(c.u),
         }
     }

@@ -109,14 +109,17 @@ pub trait Element: Send + Sync {
     }
 }
 
-/// Resolve a number-or-signal parameter into an [`Input`].
+/// Resolve a number-or-signal parameter into an [`Input`]; a `Constant` signal becomes its
+/// number.
 pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
     match v {
         NumOrSignal::Num(x) => Ok(Input::Const(x)),
-        NumOrSignal::Signal(n, _) => sigs
-            .index(&n)
-            .map(Input::Sig)
-            .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'"))),
+        NumOrSignal::Signal(n, _) => {
+            let i = sigs
+                .index(&n)
+                .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'")))?;
+            Ok(sigs.constant(i).map_or(Input::Sig(i), Input::Const))
+        }
     }
 }
 
