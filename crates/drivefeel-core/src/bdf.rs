@@ -27,7 +27,8 @@
 //! (twists, travels, integrated outputs) are eliminated by a Schur complement, and the reduced
 //! matrix is factored by `linalg::Lu` (banded after a reverse Cuthill-McKee ordering when its
 //! structure allows). Dense output is the interpolating polynomial of the last step. No
-//! allocation per step (only per Jacobian, when the eliminated set changes).
+//! allocation per step (only at restarts and new Jacobians: the partition and its coupling
+//! lists).
 
 use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
 use crate::newton_matrix::NewtonMatrix;
@@ -292,7 +293,9 @@ impl<'a> Bdf<'a> {
     /// Returns (converged, iterations). Divergence test of Shampine and Reichelt (the rate `r`
     /// predicts the correction left after the remaining iterations); convergence when
     /// `eta |dy| < tol` with `eta = r / (1 - r)` from this step or carried from earlier ones
-    /// (decayed as `eta^0.8` per step, Hairer and Wanner's `FACCON`).
+    /// (relaxed as `eta^0.8` at every attempt, Hairer and Wanner's `FACCON`; no floor but
+    /// rounding, as theirs: a floor of 0.01 cost 12-26 % more iterations on the launch, the
+    /// chain and the driveline).
     fn newton_solve(&mut self, t_new: f64, c: f64) -> (bool, usize) {
         self.ynew.copy_from_slice(&self.ypred);
         self.corr.fill(0.0);

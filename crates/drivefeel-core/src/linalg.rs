@@ -492,6 +492,9 @@ fn dense_factor(n: usize, a: &mut [f64], ipiv: &mut [usize]) -> Result<(), usize
 
 /// `a` row-major into `t` column-major.
 fn transpose(n: usize, a: &[f64], t: &mut [f64]) {
+    if n == 0 {
+        return;
+    }
     for (r, row) in a.chunks_exact(n).enumerate() {
         for (c, &v) in row.iter().enumerate() {
             t[c * n + r] = v;

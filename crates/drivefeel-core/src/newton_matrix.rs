@@ -12,7 +12,7 @@
 //! ```
 //!
 //! so only the reduced matrix of size `|R|` is factored: the vehicle launch's 41 states become
-//! 26 (a factorization about a quarter, a solve less than half of the full one). `K` is chosen
+//! 24-31 (a factorization a third of the full one's cost or less, a solve about half). `K` is chosen
 //! from the Jacobian's values at every new Jacobian (greedily: a state with a zero diagonal
 //! joins when it has no entry to or from the members so far) and kept while it stays valid;
 //! the reduced matrix's structural pattern, `P_RR | P_RK P_KR`, is what [`Lu`] orders and
@@ -31,8 +31,6 @@ pub struct NewtonMatrix {
     in_k: Vec<bool>,
     kin: Vec<usize>,
     ret: Vec<usize>,
-    /// Position of each state within `ret` or `kin`.
-    pos: Vec<usize>,
     /// Nonzeros of `J_RK` as `(r, k, J)` and of `J_KR` by `k` (CSR: `kr_start[k]..[k + 1]`),
     /// positions within `ret` and `kin`.
     rk: Vec<(usize, usize, f64)>,
@@ -57,7 +55,6 @@ impl NewtonMatrix {
             in_k: vec![false; n],
             kin: Vec::with_capacity(n),
             ret: (0..n).collect(),
-            pos: (0..n).collect(),
             rk: Vec::new(),
             kr: Vec::new(),
             kr_start: Vec::with_capacity(n + 1),
@@ -113,17 +110,15 @@ impl NewtonMatrix {
         in_k
     }
 
-    /// `ret`, `kin`, `pos` from `in_k`, and the LU's analysis of the reduced pattern.
+    /// `ret` and `kin` from `in_k`, and the LU's analysis of the reduced pattern.
     fn partition(&mut self) {
         let n = self.n;
         self.kin.clear();
         self.ret.clear();
         for i in 0..n {
             if self.in_k[i] {
-                self.pos[i] = self.kin.len();
                 self.kin.push(i);
             } else {
-                self.pos[i] = self.ret.len();
                 self.ret.push(i);
             }
         }

@@ -63,6 +63,23 @@ fn static_equilibrium_at_rest() {
     assert!(last(&r, "car.Fx_rl").abs() < 1e-8);
 }
 
+/// A grade given as a `Constant` signal is the same road as the number: the same preload and
+/// the same roll-back.
+#[test]
+fn constant_signal_grade_is_the_number() {
+    let sim = "stop_time = 1.0\noutput_interval = 0.1\noutputs = [\"car.v\", \"car.Fz_rear\"]";
+    let number = run(&alone(sim, "grade = 10.0"));
+    let signal = run(&format!(
+        "{}[[signal]]\ntype = \"Constant\"\nname = \"g\"\nk = 10.0\n",
+        alone(sim, "grade = \"g\"")
+    ));
+    let v = last(&number, "car.v");
+    assert!(v < -0.5, "rolls back on 10 %: v(1 s) = {v}");
+    for c in ["car.v", "car.Fz_rear"] {
+        assert_eq!(col(&number, c), col(&signal, c), "{c}");
+    }
+}
+
 /// Coast-down from 100 km/h with drag and rolling resistance: m_eff v' = -(A + B v^2),
 /// v(t) = sqrt(A/B) tan(atan(v0 sqrt(B/A)) - sqrt(A B) t / m_eff).
 #[test]

@@ -57,6 +57,23 @@ w_start = {w}
     )
 }
 
+/// A pedal bound to a `Constant` signal above 1 is clamped like any pedal signal, from the
+/// start states on (below idle, with the idle controller on): the same run as pedal 1.
+#[test]
+fn constant_signal_pedal_above_one_is_full_pedal() {
+    let base = fixed_speed("I4_2.0T", 50.0, 1.0, 0.5)
+        .replace("tau_start = 0.0\n", "")
+        .replace("idle_ki = 0.0\n", "");
+    let number = run(&base);
+    let signal = run(&format!(
+        "{}\n[[signal]]\ntype = \"Constant\"\nname = \"p\"\nk = 1.5\n",
+        base.replace("pedal = 1", "pedal = \"p\"")
+    ));
+    for c in ["engine.tau", "engine.tau_demand"] {
+        assert_eq!(col(&number, c), col(&signal, c), "{c}");
+    }
+}
+
 /// At every table point, pedal 1 gives the full-load torque and pedal 0 the motoring torque
 /// once the lag has settled (40 time constants from tau = 0: exp(-40) = 4e-18).
 #[test]

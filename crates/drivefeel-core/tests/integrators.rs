@@ -39,10 +39,11 @@ const FLEETING: f64 = 1e-6;
 /// One element's mode change: `(element, from, to)`.
 type Transition = (String, String, String);
 
-/// The transitions of a description "a: 2 -> 1; b: 0 -> 2".
-fn transitions(d: &str) -> Vec<Transition> {
+/// The transitions of a description "a: 2 -> 1; b: 0 -> 2"; `None` for anything else (an
+/// event without a mode change, "(owner: no mode change)"), which is then compared as it is.
+fn transitions(d: &str) -> Option<Vec<Transition>> {
     d.split("; ")
-        .filter_map(|c| {
+        .map(|c| {
             let (name, modes) = c.split_once(": ")?;
             let (from, to) = modes.split_once(" -> ")?;
             Some((name.into(), from.into(), to.into()))
@@ -50,38 +51,57 @@ fn transitions(d: &str) -> Vec<Transition> {
         .collect()
 }
 
+/// One settled event: kind, time, the description or the composed transitions.
+struct Settled {
+    kind: String,
+    time: f64,
+    raw: String,
+    tr: Option<Vec<Transition>>,
+}
+
 /// The event log with each state event that follows another within [`FLEETING`] merged into
-/// it: an element's transitions compose (`2 -> 1` then `1 -> 0` is `2 -> 0`), and one that
-/// comes back to its mode drops out.
+/// it: an element's transitions compose (`2 -> 1` then `1 -> 0` is `2 -> 0`), one that comes
+/// back to its mode drops out, and a merged event left with no transition drops out. Events
+/// whose descriptions are not transitions are never merged.
 fn settled(events: &[EventRecord]) -> Vec<(String, f64, String)> {
-    let mut out: Vec<(String, f64, Vec<Transition>)> = Vec::new();
+    let mut out: Vec<Settled> = Vec::new();
     for e in events {
         let tr = transitions(&e.description);
-        if let Some(last) = out.last_mut() {
-            if e.kind == "state"
-                && last.0 == "state"
-                && e.time - last.1 < FLEETING
-                && !tr.is_empty()
-            {
-                for (name, from, to) in tr {
-                    match last.2.iter_mut().find(|c| c.0 == name) {
+        if let (Some(last), Some(new)) = (out.last_mut(), &tr) {
+            let mergeable =
+                e.kind == "state" && last.kind == "state" && e.time - last.time < FLEETING;
+            if let (true, Some(prev)) = (mergeable, last.tr.as_mut()) {
+                for (name, from, to) in new.iter().cloned() {
+                    match prev.iter_mut().find(|c| c.0 == name) {
                         Some(c) => c.2 = to,
-                        None => last.2.push((name, from, to)),
+                        None => prev.push((name, from, to)),
                     }
                 }
-                last.2.retain(|c| c.1 != c.2);
+                prev.retain(|c| c.1 != c.2);
+                if prev.is_empty() {
+                    out.pop();
+                }
                 continue;
             }
         }
-        out.push((e.kind.clone(), e.time, tr));
+        out.push(Settled {
+            kind: e.kind.clone(),
+            time: e.time,
+            raw: e.description.clone(),
+            tr,
+        });
     }
     out.into_iter()
-        .map(|(k, t, tr)| {
-            let d: Vec<String> = tr
-                .iter()
-                .map(|(n, f, t)| format!("{n}: {f} -> {t}"))
-                .collect();
-            (k, t, d.join("; "))
+        .map(|s| {
+            let d = match &s.tr {
+                Some(tr) => tr
+                    .iter()
+                    .map(|(n, f, t)| format!("{n}: {f} -> {t}"))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                None => s.raw,
+            };
+            (s.kind, s.time, d)
         })
         .collect()
 }
@@ -202,12 +222,24 @@ fn fleeting_modes_are_merged() {
         ev(1e-4 + 4e-8, "state", "a: 1 -> 0; b: 1 -> 2"),
         ev(0.5, "state", "a: 0 -> 2"),
         ev(0.5 + 2e-6, "state", "a: 2 -> 1"),
+        ev(0.7, "state", "(e: no mode change)"),
+        ev(0.7 + 1e-8, "state", "(f: no mode change)"),
+        ev(0.8, "state", "a: 1 -> 0"),
+        ev(0.8 + 1e-8, "state", "a: 0 -> 1"),
     ];
     let s = settled(&log);
-    assert_eq!(s.len(), 4);
-    assert_eq!(s[1].2, "a: 2 -> 0");
-    assert_eq!(s[2].2, "a: 0 -> 2");
-    assert_eq!(s[3].2, "a: 2 -> 1");
+    let d: Vec<&str> = s.iter().map(|e| e.2.as_str()).collect();
+    assert_eq!(
+        d,
+        [
+            "a: 2 -> 2",
+            "a: 2 -> 0",
+            "a: 0 -> 2",
+            "a: 2 -> 1",
+            "(e: no mode change)",
+            "(f: no mode change)",
+        ]
+    );
 }
 
 #[test]

@@ -296,8 +296,12 @@ pub fn parse(
     let (grade, grade0) = match item.opt_num_or_signal("grade")? {
         None => (Input::Const(0.0), 0.0),
         Some(NumOrSignal::Num(g)) => (Input::Const(g), g),
-        // the preload is the flat-road one when the grade is a signal
-        Some(s) => (input(item, "grade", s, sigs)?, 0.0),
+        // the preload is the flat-road one when the grade is a signal; a Constant signal is
+        // its number
+        Some(s) => match input(item, "grade", s, sigs)? {
+            Input::Const(g) => (Input::Const(g), g),
+            sig => (sig, 0.0),
+        },
     };
     let v_start = item.opt_f64("v_start")?;
     item.finish(&["type", "name"])?;

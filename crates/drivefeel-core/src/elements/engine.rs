@@ -467,8 +467,9 @@ impl Engine {
     /// it). The pedal is taken at its value when a number, else at 0 (a signal's start value is
     /// not known when the states are set).
     fn start_states(&self, w: f64) -> (f64, f64) {
+        // clamped as `pedal()` clamps it at run time (a Constant signal is not range-checked)
         let p = match self.pedal {
-            Input::Const(p) => p,
+            Input::Const(p) => p.clamp(0.0, 1.0),
             Input::Sig(_) => 0.0,
         };
         let d = self.map.as_ref().map_or(p, |m| m.eval(p));
