@@ -242,10 +242,9 @@ fn fleeting_modes_are_merged() {
     );
 }
 
-#[test]
-fn chain40_newton_matrix_is_banded() {
-    let m = model("bench/Chain40.toml");
-    let (sys, y, t) = m.operating_point(Some(2.0)).unwrap();
+/// The Newton matrix of `rel`'s system at `at` s, from its pattern and its Jacobian there.
+fn newton_matrix_at(rel: &str, at: f64) -> (NewtonMatrix, usize, usize) {
+    let (sys, y, t) = model(rel).operating_point(Some(at)).unwrap();
     let n = sys.n_y;
     let mut pat = vec![false; n * n];
     sys.jacobian_pattern(&mut pat);
@@ -254,6 +253,12 @@ fn chain40_newton_matrix_is_banded() {
     let mut nm = NewtonMatrix::new(n);
     nm.set_pattern(&pat);
     nm.set_jacobian(&jac);
+    (nm, n, sys.jacobian_groups())
+}
+
+#[test]
+fn chain40_newton_matrix_is_banded() {
+    let (nm, n, g) = newton_matrix_at("bench/Chain40.toml", 2.0);
     // the 36 twists drop out; what is factored is the 40 velocities (less the stuck ones)
     let (kept, gone) = nm.sizes();
     assert!(gone >= 36 && kept <= 40, "{kept} kept, {gone} eliminated");
@@ -261,7 +266,6 @@ fn chain40_newton_matrix_is_banded() {
     let (kl, ku) = lu.bandwidths();
     assert!(lu.is_banded() && kl <= 3 && ku <= 3, "{kl} {ku}");
     // a spring reaches two velocities and its twist: a handful of groups for 79 columns
-    let g = sys.jacobian_groups();
     eprintln!("chain40: {n} states ({kept} factored), {g} column groups, bandwidths ({kl}, {ku})");
     assert!(g <= 8, "{g} groups");
 }
@@ -269,17 +273,8 @@ fn chain40_newton_matrix_is_banded() {
 #[test]
 fn launch_newton_matrix_is_reduced() {
     // the launch's twists, suspension travels, hub links and the distance drop out
-    let m = model("vehicles/Launch.toml");
     for at in [0.3, 2.0, 5.0] {
-        let (sys, y, t) = m.operating_point(Some(at)).unwrap();
-        let n = sys.n_y;
-        let mut pat = vec![false; n * n];
-        sys.jacobian_pattern(&mut pat);
-        let mut jac = vec![0.0; n * n];
-        sys.jacobian(t, &y, &mut jac);
-        let mut nm = NewtonMatrix::new(n);
-        nm.set_pattern(&pat);
-        nm.set_jacobian(&jac);
+        let (nm, n, _) = newton_matrix_at("vehicles/Launch.toml", at);
         let (kept, gone) = nm.sizes();
         eprintln!("launch at {at} s: {n} states, {kept} factored, {gone} eliminated");
         assert!(
