@@ -93,7 +93,6 @@ pub struct Bdf<'a> {
     jac_valid: bool,
     newton: NewtonMatrix,
     lu_valid: bool,
-    pat: Vec<bool>,
     t_stop: Option<f64>,
     ypred: Vec<f64>,
     psi: Vec<f64>,
@@ -184,7 +183,6 @@ impl<'a> Bdf<'a> {
             jac_valid: false,
             newton: NewtonMatrix::new(n),
             lu_valid: false,
-            pat: vec![false; n * n],
             t_stop: None,
             ypred: z(),
             psi: z(),
@@ -217,11 +215,7 @@ impl<'a> Bdf<'a> {
         self.jac_valid = false;
         self.lu_valid = false;
         self.eta = ETA_NEW_JAC;
-        (self.pattern)(&mut self.pat);
-        for i in 0..self.n {
-            self.pat[i * self.n + i] = true;
-        }
-        self.newton.set_pattern(&self.pat);
+        self.newton.set_pattern(|p| (self.pattern)(p));
         self.t_old = self.t;
         self.rf.start(&*self.roots, self.t, &self.y);
     }

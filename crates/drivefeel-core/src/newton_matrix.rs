@@ -28,7 +28,7 @@ pub struct NewtonMatrix {
     pattern: Vec<bool>,
     /// The analysis of the reduced pattern must be redone (new pattern or new `K`).
     stale: bool,
-    in_k: Vec<bool>,
+    /// `K` and `R`, in increasing order.
     kin: Vec<usize>,
     ret: Vec<usize>,
     /// Nonzeros of `J_RK` as `(r, k, J)` and of `J_KR` by `k` (CSR: `kr_start[k]..[k + 1]`),
@@ -52,7 +52,6 @@ impl NewtonMatrix {
             n,
             pattern: vec![true; n * n],
             stale: true,
-            in_k: vec![false; n],
             kin: Vec::with_capacity(n),
             ret: (0..n).collect(),
             rk: Vec::new(),
@@ -68,9 +67,13 @@ impl NewtonMatrix {
         }
     }
 
-    /// The structural pattern of `J` of the current mode (row-major `n x n`).
-    pub fn set_pattern(&mut self, pattern: &[bool]) {
-        self.pattern.copy_from_slice(pattern);
+    /// The structural pattern of `J` of the current mode (row-major `n x n`), written by
+    /// `fill`; the diagonal (of `I - c J`) always counts as present.
+    pub fn set_pattern(&mut self, fill: impl FnOnce(&mut [bool])) {
+        fill(&mut self.pattern);
+        for i in 0..self.n {
+            self.pattern[i * self.n + i] = true;
+        }
         self.stale = true;
     }
 
@@ -84,39 +87,25 @@ impl NewtonMatrix {
                 .iter()
                 .all(|&i| self.kin.iter().all(|&k| jm[i * n + k] == 0.0));
         if !valid {
-            self.in_k = self.choose_k(jm);
-            self.partition();
+            self.partition(jm);
         }
         self.couplings(jm);
     }
 
-    /// Greedy choice of `K` from the values of `J`.
-    fn choose_k(&self, jm: &[f64]) -> Vec<bool> {
-        let n = self.n;
-        let mut in_k = vec![false; n];
-        let mut members: Vec<usize> = Vec::with_capacity(n);
-        for i in 0..n {
-            if jm[i * n + i] != 0.0 {
-                continue;
-            }
-            if members
-                .iter()
-                .all(|&k| jm[i * n + k] == 0.0 && jm[k * n + i] == 0.0)
-            {
-                in_k[i] = true;
-                members.push(i);
-            }
-        }
-        in_k
-    }
-
-    /// `ret` and `kin` from `in_k`, and the LU's analysis of the reduced pattern.
-    fn partition(&mut self) {
+    /// `K` chosen greedily from the values of `J` (a state with a zero diagonal joins when it
+    /// has no entry to or from the members so far), `R` the rest, and the LU's analysis of the
+    /// reduced pattern.
+    fn partition(&mut self, jm: &[f64]) {
         let n = self.n;
         self.kin.clear();
         self.ret.clear();
         for i in 0..n {
-            if self.in_k[i] {
+            let joins = jm[i * n + i] == 0.0
+                && self
+                    .kin
+                    .iter()
+                    .all(|&k| jm[i * n + k] == 0.0 && jm[k * n + i] == 0.0);
+            if joins {
                 self.kin.push(i);
             } else {
                 self.ret.push(i);
@@ -292,7 +281,7 @@ mod tests {
         let (nu, nk) = (6, 5);
         let j = driveline(nu, nk, 7);
         let mut m = NewtonMatrix::new(nu + nk);
-        m.set_pattern(&j.iter().map(|&v| v != 0.0).collect::<Vec<_>>());
+        m.set_pattern(|p| p.iter_mut().zip(&j).for_each(|(p, &v)| *p = v != 0.0));
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (nu, nk));
         for (c, seed) in [(1e-3, 1), (0.02, 2), (0.5, 3)] {
@@ -305,9 +294,8 @@ mod tests {
         let (nu, nk) = (4, 3);
         let n = nu + nk;
         let mut j = driveline(nu, nk, 11);
-        let full = vec![true; n * n];
         let mut m = NewtonMatrix::new(n);
-        m.set_pattern(&full);
+        m.set_pattern(|p| p.fill(true));
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (nu, nk));
         // the first twist now feeds back on itself (a state-dependent damping, say)
@@ -330,7 +318,7 @@ mod tests {
         let mut s = 3;
         let j: Vec<f64> = (0..n * n).map(|_| rng(&mut s)).collect();
         let mut m = NewtonMatrix::new(n);
-        m.set_pattern(&vec![true; n * n]);
+        m.set_pattern(|p| p.fill(true));
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (n, 0));
         check(&mut m, &j, 0.3, 9);
@@ -341,7 +329,7 @@ mod tests {
         // J = [[0, 1], [1, 0]] (state 0 eliminated) at c = 1: I - J is singular
         let j = [0.0, 1.0, 1.0, 0.0];
         let mut m = NewtonMatrix::new(2);
-        m.set_pattern(&[true; 4]);
+        m.set_pattern(|p| p.fill(true));
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (1, 1));
         assert!(m.factor(1.0).is_err());

@@ -246,12 +246,10 @@ fn fleeting_modes_are_merged() {
 fn newton_matrix_at(rel: &str, at: f64) -> (NewtonMatrix, usize, usize) {
     let (sys, y, t) = model(rel).operating_point(Some(at)).unwrap();
     let n = sys.n_y;
-    let mut pat = vec![false; n * n];
-    sys.jacobian_pattern(&mut pat);
     let mut jac = vec![0.0; n * n];
     sys.jacobian(t, &y, &mut jac);
     let mut nm = NewtonMatrix::new(n);
-    nm.set_pattern(&pat);
+    nm.set_pattern(|p| sys.jacobian_pattern(p));
     nm.set_jacobian(&jac);
     (nm, n, sys.jacobian_groups())
 }

@@ -48,7 +48,7 @@ use super::{input, Ctx, Element, Power};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{Input, Signals};
-use crate::spec::{Item, NumOrSignal};
+use crate::spec::Item;
 
 /// Standard gravity (m/s^2).
 pub const G: f64 = 9.80665;
@@ -293,15 +293,15 @@ pub fn parse(
         return Ok(None);
     }
     let p = parse_params(item)?;
-    let (grade, grade0) = match item.opt_num_or_signal("grade")? {
-        None => (Input::Const(0.0), 0.0),
-        Some(NumOrSignal::Num(g)) => (Input::Const(g), g),
-        // the preload is the flat-road one when the grade is a signal; a Constant signal is
-        // its number
-        Some(s) => match input(item, "grade", s, sigs)? {
-            Input::Const(g) => (Input::Const(g), g),
-            sig => (sig, 0.0),
-        },
+    let grade = match item.opt_num_or_signal("grade")? {
+        None => Input::Const(0.0),
+        Some(v) => input(item, "grade", v, sigs)?,
+    };
+    // the preload is the flat-road one when the grade is a signal (a Constant signal is its
+    // number)
+    let grade0 = match grade {
+        Input::Const(g) => g,
+        Input::Sig(_) => 0.0,
     };
     let v_start = item.opt_f64("v_start")?;
     item.finish(&["type", "name"])?;
