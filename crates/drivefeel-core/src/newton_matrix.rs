@@ -2,22 +2,26 @@
 //! eliminated first.
 //!
 //! A twist, a suspension travel or an integrated output has a derivative that reads velocities
-//! only: its rows of `J` vanish on the other such states. With `K` a set of states whose block
-//! `J_KK` is zero and `R` the rest, the Newton system splits exactly (a Schur complement of the
-//! identity block):
+//! only; a pressure lag `p' = (p_cmd(t) - p) / T` reads only itself. With `K` a set of states
+//! whose block `J_KK` is diagonal, `J_KK = diag(d)` with every `d_k <= 0`, and `R` the rest, the
+//! Newton system splits exactly (a Schur complement of the diagonal block
+//! `D = I - c diag(d)`):
 //!
 //! ```text
-//! [ I - c J_RR   -c J_RK ] [y_R]   [b_R]      y_K = b_K + c J_KR y_R
-//! [   -c J_KR       I    ] [y_K] = [b_K]  =>  (I - c J_RR - c^2 J_RK J_KR) y_R = b_R + c J_RK b_K
+//! [ I - c J_RR   -c J_RK ] [y_R]   [b_R]      y_K = D^-1 (b_K + c J_KR y_R)
+//! [   -c J_KR       D    ] [y_K] = [b_K]  =>  (I - c J_RR - c^2 J_RK D^-1 J_KR) y_R
+//!                                                 = b_R + c J_RK D^-1 b_K
 //! ```
 //!
 //! so only the reduced matrix of size `|R|` is factored: the vehicle launch's 41 states become
-//! 24-31 (a factorization a third of the full one's cost or less, a solve about half). `K` is chosen
-//! from the Jacobian's values at every new Jacobian (greedily: a state with a zero diagonal
-//! joins when it has no entry to or from the members so far) and kept while it stays valid;
-//! the reduced matrix's structural pattern, `P_RR | P_RK P_KR`, is what [`Lu`] orders and
-//! bands. The elimination is exact for the Jacobian it was built from: it changes the cost of a
-//! Newton iteration, not its result (up to rounding).
+//! 22-24 (a factorization about a sixth of the full one's cost, a solve about a third). `d_k <= 0`
+//! keeps every pivot `1 - c d_k >= 1`, so the elimination needs no pivoting; a state that feeds
+//! itself back positively stays in `R`. `K` is chosen from the Jacobian's values at every new
+//! Jacobian (greedily: first the states with a zero diagonal, then those with a negative one,
+//! each joining when it has no entry to or from the members so far) and kept while it stays
+//! valid; the reduced matrix's structural pattern, `P_RR | P_RK P_KR`, is what [`Lu`] orders
+//! and bands. The elimination is exact for the Jacobian it was built from: it changes the cost
+//! of a Newton iteration, not its result (up to rounding).
 
 use crate::linalg::Lu;
 
@@ -36,9 +40,16 @@ pub struct NewtonMatrix {
     rk: Vec<(usize, usize, f64)>,
     kr: Vec<(usize, f64)>,
     kr_start: Vec<usize>,
-    /// `J_RR` and `J_RK J_KR`, `|R| x |R|` row-major.
+    /// Per member of `K`: its diagonal `d_k` of `J` and, for the last factorization,
+    /// `1 / (1 - c d_k)`.
+    diag: Vec<f64>,
+    dinv: Vec<f64>,
+    /// `J_RR` and the part of `J_RK J_KR` through the members with `d_k = 0` (`|R| x |R|`
+    /// row-major); the products through the others as `(entry, k, J_rk J_kr)`, scaled by
+    /// `1 / (1 - c d_k)` at each factorization.
     jrr: Vec<f64>,
     p: Vec<f64>,
+    pd: Vec<(usize, usize, f64)>,
     a: Vec<f64>,
     lu: Lu,
     c: f64,
@@ -57,8 +68,11 @@ impl NewtonMatrix {
             rk: Vec::new(),
             kr: Vec::new(),
             kr_start: Vec::with_capacity(n + 1),
+            diag: Vec::with_capacity(n),
+            dinv: Vec::with_capacity(n),
             jrr: vec![0.0; n * n],
             p: vec![0.0; n * n],
+            pd: Vec::new(),
             a: vec![0.0; n * n],
             lu: Lu::new(n),
             c: 0.0,
@@ -77,40 +91,57 @@ impl NewtonMatrix {
         self.stale = true;
     }
 
-    /// Take a new Jacobian (row-major): choose `K` again if `J_KK` is no longer zero, and form
-    /// `J_RK J_KR`.
+    /// Take a new Jacobian (row-major): choose `K` again if `J_KK` is no longer diagonal with
+    /// `d_k <= 0`, and form `J_RK J_KR`.
     pub fn set_jacobian(&mut self, jm: &[f64]) {
         let n = self.n;
         let valid = !self.stale
-            && self
-                .kin
-                .iter()
-                .all(|&i| self.kin.iter().all(|&k| jm[i * n + k] == 0.0));
+            && self.kin.iter().all(|&i| {
+                self.kin.iter().all(|&k| {
+                    if i == k {
+                        jm[i * n + i] <= 0.0
+                    } else {
+                        jm[i * n + k] == 0.0
+                    }
+                })
+            });
         if !valid {
             self.partition(jm);
         }
         self.couplings(jm);
     }
 
-    /// `K` chosen greedily from the values of `J` (a state with a zero diagonal joins when it
-    /// has no entry to or from the members so far), `R` the rest, and the LU's analysis of the
-    /// reduced pattern.
+    /// `K` chosen greedily from the values of `J` (first the states with a zero diagonal, then
+    /// those with a negative one; each joins when it has no entry to or from the members so
+    /// far), `R` the rest, and the LU's analysis of the reduced pattern.
     fn partition(&mut self, jm: &[f64]) {
         let n = self.n;
         self.kin.clear();
         self.ret.clear();
-        for i in 0..n {
-            let joins = jm[i * n + i] == 0.0
-                && self
-                    .kin
-                    .iter()
-                    .all(|&k| jm[i * n + k] == 0.0 && jm[k * n + i] == 0.0);
+        let mut member = vec![false; n];
+        // the negative diagonals by fewest couplings first (the minimum-degree heuristic for a
+        // large independent set): a lag that loads two velocities before a velocity that
+        // blocks everything coupled to it
+        let degree = |i: usize| {
+            (0..n)
+                .filter(|&k| k != i && (jm[i * n + k] != 0.0 || jm[k * n + i] != 0.0))
+                .count()
+        };
+        let mut negative: Vec<usize> = (0..n).filter(|&i| jm[i * n + i] < 0.0).collect();
+        negative.sort_by_cached_key(|&i| (degree(i), i));
+        let zero = (0..n).filter(|&i| jm[i * n + i] == 0.0);
+        for i in zero.chain(negative) {
+            let joins = self
+                .kin
+                .iter()
+                .all(|&k| jm[i * n + k] == 0.0 && jm[k * n + i] == 0.0);
             if joins {
+                member[i] = true;
                 self.kin.push(i);
-            } else {
-                self.ret.push(i);
             }
         }
+        self.kin.sort_unstable();
+        self.ret.extend((0..n).filter(|&i| !member[i]));
         let nr = self.ret.len();
         let mut pat = vec![false; nr * nr];
         for (a, &ra) in self.ret.iter().enumerate() {
@@ -127,10 +158,13 @@ impl NewtonMatrix {
         self.p.resize(nr * nr, 0.0);
         self.xr.resize(nr, 0.0);
         self.xk.resize(self.kin.len(), 0.0);
+        self.dinv.resize(self.kin.len(), 1.0);
         self.stale = false;
     }
 
-    /// `J_RR`, the nonzeros of `J_RK` and `J_KR`, and `P = J_RK J_KR`.
+    /// `J_RR`, the nonzeros of `J_RK` and `J_KR`, the diagonal `d` of `J_KK`, and
+    /// `J_RK J_KR` (summed in `p` through the members with `d_k = 0`, listed in `pd` through
+    /// the others).
     fn couplings(&mut self, jm: &[f64]) {
         let n = self.n;
         let nr = self.ret.len();
@@ -142,7 +176,10 @@ impl NewtonMatrix {
         self.rk.clear();
         self.kr.clear();
         self.kr_start.clear();
+        self.diag.clear();
+        self.pd.clear();
         for (kp, &k) in self.kin.iter().enumerate() {
+            self.diag.push(jm[k * n + k]);
             self.kr_start.push(self.kr.len());
             for (b, &rb) in self.ret.iter().enumerate() {
                 let v = jm[k * n + rb];
@@ -161,17 +198,27 @@ impl NewtonMatrix {
         self.p.fill(0.0);
         for &(a, kp, v) in &self.rk {
             for &(b, w) in &self.kr[self.kr_start[kp]..self.kr_start[kp + 1]] {
-                self.p[a * nr + b] += v * w;
+                if self.diag[kp] == 0.0 {
+                    self.p[a * nr + b] += v * w;
+                } else {
+                    self.pd.push((a * nr + b, kp, v * w));
+                }
             }
         }
     }
 
-    /// Factor `I - c J_RR - c^2 J_RK J_KR` for the Jacobian last given. Err: singular.
+    /// Factor `I - c J_RR - c^2 J_RK D^-1 J_KR` for the Jacobian last given. Err: singular.
     pub fn factor(&mut self, c: f64) -> Result<(), usize> {
         let nr = self.ret.len();
         let c2 = c * c;
         for ((a, j), p) in self.a.iter_mut().zip(&self.jrr).zip(&self.p) {
             *a = -c * j - c2 * p;
+        }
+        for (di, d) in self.dinv.iter_mut().zip(&self.diag) {
+            *di = 1.0 / (1.0 - c * d);
+        }
+        for &(e, kp, vw) in &self.pd {
+            self.a[e] -= c2 * self.dinv[kp] * vw;
         }
         for i in 0..nr {
             self.a[i * nr + i] += 1.0;
@@ -186,17 +233,19 @@ impl NewtonMatrix {
         for (x, &r) in self.xr.iter_mut().zip(&self.ret) {
             *x = b[r];
         }
-        for (x, &k) in self.xk.iter_mut().zip(&self.kin) {
-            *x = b[k];
+        for ((x, &k), di) in self.xk.iter_mut().zip(&self.kin).zip(&self.dinv) {
+            *x = b[k] * di;
         }
         for &(a, kp, v) in &self.rk {
             self.xr[a] += c * v * self.xk[kp];
         }
         self.lu.solve(&mut self.xr);
         for (kp, x) in self.xk.iter_mut().enumerate() {
+            let mut s = 0.0;
             for &(b, w) in &self.kr[self.kr_start[kp]..self.kr_start[kp + 1]] {
-                *x += c * w * self.xr[b];
+                s += w * self.xr[b];
             }
+            *x += c * s * self.dinv[kp];
         }
         for (x, &r) in self.xr.iter().zip(&self.ret) {
             b[r] = *x;
@@ -231,7 +280,8 @@ mod tests {
     }
 
     /// Velocities `0..nu` coupled densely, twists `nu..` that read two velocities each and load
-    /// two: the structure of a driveline.
+    /// two: the structure of a driveline. The velocities' diagonal is positive, so only the
+    /// twists can be eliminated.
     fn driveline(nu: usize, nk: usize, seed: u64) -> Vec<f64> {
         let n = nu + nk;
         let mut s = seed;
@@ -240,6 +290,7 @@ mod tests {
             for k in 0..nu {
                 j[i * n + k] = rng(&mut s);
             }
+            j[i * n + i] = 0.1 + j[i * n + i].abs();
         }
         for t in 0..nk {
             let (a, b) = (t % nu, (t + 1) % nu);
@@ -298,8 +349,8 @@ mod tests {
         m.set_pattern(|p| p.fill(true));
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (nu, nk));
-        // the first twist now feeds back on itself (a state-dependent damping, say)
-        j[nu * n + nu] = -3.0;
+        // the first twist now feeds back on itself positively: its pivot 1 - c d could vanish
+        j[nu * n + nu] = 3.0;
         m.set_jacobian(&j);
         assert_eq!(m.sizes(), (nu + 1, nk - 1));
         check(&mut m, &j, 0.1, 5);
@@ -313,10 +364,46 @@ mod tests {
     }
 
     #[test]
+    fn eliminates_decaying_states_exactly() {
+        // the twists damped on themselves (d < 0), and two lags p' = (u - p) / T that read
+        // only themselves but load the velocities, as a brake's line pressure does
+        let (nu, nk) = (5, 4);
+        let n = nu + nk + 2;
+        let jt = driveline(nu, nk, 13);
+        let mut j = vec![0.0; n * n];
+        for r in 0..nu + nk {
+            j[r * n..r * n + nu + nk].copy_from_slice(&jt[r * (nu + nk)..(r + 1) * (nu + nk)]);
+        }
+        for t in 0..nk {
+            j[(nu + t) * n + nu + t] = -2.0 - t as f64;
+        }
+        for (l, tau) in [(nu + nk, 0.05), (nu + nk + 1, 0.02)] {
+            j[l * n + l] = -1.0 / tau;
+            j[(l - nu - nk) * n + l] = 30.0;
+            j[(l - nu - nk + 1) * n + l] = -30.0;
+        }
+        let mut m = NewtonMatrix::new(n);
+        m.set_pattern(|p| p.iter_mut().zip(&j).for_each(|(p, &v)| *p = v != 0.0));
+        m.set_jacobian(&j);
+        assert_eq!(m.sizes(), (nu, nk + 2));
+        for (c, seed) in [(1e-3, 1), (0.02, 2), (0.5, 3), (40.0, 4)] {
+            check(&mut m, &j, c, seed);
+        }
+        // the block stays valid as long as it stays diagonal and non-positive
+        j[(nu + 1) * n + nu + 1] = 0.0;
+        m.set_jacobian(&j);
+        assert_eq!(m.sizes(), (nu, nk + 2));
+        check(&mut m, &j, 0.1, 7);
+    }
+
+    #[test]
     fn nothing_to_eliminate_is_the_plain_lu() {
         let n = 5;
         let mut s = 3;
-        let j: Vec<f64> = (0..n * n).map(|_| rng(&mut s)).collect();
+        let mut j: Vec<f64> = (0..n * n).map(|_| rng(&mut s)).collect();
+        for i in 0..n {
+            j[i * n + i] = 0.1 + j[i * n + i].abs();
+        }
         let mut m = NewtonMatrix::new(n);
         m.set_pattern(|p| p.fill(true));
         m.set_jacobian(&j);

@@ -270,13 +270,15 @@ fn chain40_newton_matrix_is_banded() {
 
 #[test]
 fn launch_newton_matrix_is_reduced() {
-    // the launch's twists, suspension travels, hub links and the distance drop out
+    // the launch's twists, suspension travels, hub links and the distance drop out, and so do
+    // the line-pressure lags of the four brakes and of the clutch (each reads only itself):
+    // 17 velocities and the engine's and tyres' states are left, less what is stuck
     for at in [0.3, 2.0, 5.0] {
         let (nm, n, _) = newton_matrix_at("vehicles/Launch.toml", at);
         let (kept, gone) = nm.sizes();
         eprintln!("launch at {at} s: {n} states, {kept} factored, {gone} eliminated");
         assert!(
-            gone >= 10 && kept + gone == n,
+            gone >= 17 && kept <= 24 && kept + gone == n,
             "{kept} kept, {gone} eliminated"
         );
     }
