@@ -2,11 +2,13 @@
 //! restart; record outputs on the grid plus both sides of every event.
 //!
 //! The energy audit's quadratures (dissipated energy, source work) feed nothing back into the
-//! dynamics. They are integrated outside the BDF state, by three-point Gauss-Legendre over each
-//! step on the integrator's dense output, which is exact for the interpolating polynomial
-//! (degree <= 5): as accurate as the solution itself, and auditing does not change the steps.
-//! Angles asked for as outputs are ordinary states (an output row then needs one
-//! interpolation).
+//! dynamics. They are integrated outside the integrator's state, by Gauss-Legendre over each
+//! step on the integrator's dense output (auditing does not change the steps): two points
+//! (degree 3) after the BDFs, whose steps are accuracy-bound and short against the motion, so
+//! that the rule's error `h^5 q''''/4320` stays far below the solution's own energy error
+//! (docs/architecture.md (a): 13 models measured); three points (degree 5) after dopri5, whose
+//! steps are long. Angles asked for as outputs are ordinary states (an output row then needs
+//! one interpolation).
 
 use crate::bdf::Bdf;
 use crate::dopri::Dopri5;
@@ -37,6 +39,8 @@ impl Recorder {
 
 /// Quadrature state: the integrals at the start `ta` of the current step.
 struct Quads {
+    /// Gauss-Legendre nodes on [-1, 1] and weights.
+    rule: &'static [(f64, f64)],
     ta: f64,
     at_ta: Vec<f64>,
     scratch: Vec<f64>,
@@ -44,7 +48,15 @@ struct Quads {
     ybuf: Vec<f64>,
 }
 
-const GAUSS: [(f64, f64); 3] = [
+/// Two-point Gauss-Legendre, `x = -+1/sqrt(3)`, `w = 1` (exact to degree 3).
+const GAUSS2: [(f64, f64); 2] = [
+    (-0.577_350_269_189_625_8, 1.0),
+    (0.577_350_269_189_625_8, 1.0),
+];
+
+/// Three-point Gauss-Legendre, `x = (-sqrt(3/5), 0, sqrt(3/5))`, `w = (5, 8, 5)/9` (exact to
+/// degree 5).
+const GAUSS3: [(f64, f64); 3] = [
     (-0.774_596_669_241_483_4, 5.0 / 9.0),
     (0.0, 8.0 / 9.0),
     (0.774_596_669_241_483_4, 5.0 / 9.0),
@@ -63,7 +75,7 @@ impl Quads {
         if h <= 0.0 {
             return Ok(());
         }
-        for (x, w) in GAUSS {
+        for &(x, w) in self.rule {
             let t = self.ta + 0.5 * h * (1.0 + x);
             integ.interpolate(t, &mut self.ybuf)?;
             sys.quad_rates(t, &self.ybuf, &mut self.rates);
@@ -150,6 +162,10 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let nroots = sys0.n_roots();
     let nq = sys0.n_quad();
     let mut quads = Quads {
+        rule: match s.method {
+            Method::Bdf | Method::DiffsolBdf => &GAUSS2,
+            Method::Dopri5 => &GAUSS3,
+        },
         ta: t0,
         at_ta: sys0.initial_quads(),
         scratch: sys0.initial_quads(),
@@ -421,4 +437,38 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
         end,
         y,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `int_{-1}^{1} x^k dx` by the rule.
+    fn moment(rule: &[(f64, f64)], k: i32) -> f64 {
+        rule.iter().map(|&(x, w)| w * x.powi(k)).sum()
+    }
+
+    #[test]
+    fn gauss_rules_are_exact_to_their_degree_and_not_beyond() {
+        let exact = |k: i32| {
+            if k % 2 == 1 {
+                0.0
+            } else {
+                2.0 / (k + 1) as f64
+            }
+        };
+        for (rule, degree) in [(&GAUSS2[..], 3), (&GAUSS3[..], 5)] {
+            for k in 0..=degree {
+                assert!(
+                    (moment(rule, k) - exact(k)).abs() < 1e-15,
+                    "degree {degree}, x^{k}"
+                );
+            }
+            let k = degree + 1;
+            assert!(
+                (moment(rule, k) - exact(k)).abs() > 1e-3,
+                "degree {degree}, x^{k}"
+            );
+        }
+    }
 }
