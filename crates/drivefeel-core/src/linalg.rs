@@ -464,7 +464,9 @@ fn band_solve(n: usize, kl: usize, ku: usize, ab: &[f64], ipiv: &[usize], b: &mu
 // The substitutions take four columns per pass over the right-hand side (register blocking:
 // the Newton matrices here are small, 20-40, and a pass per column costs about as much as its
 // arithmetic; 12 % less time per solve at n = 23). Every entry still sees the same operations
-// in the same order as column by column, so the results are the same to the bit. (Four rows
+// in the same order as column by column, so the results are the same to the bit, but for the
+// sign of a zero: a zero `b_k` is no longer skipped, and adds -0 c. (Factors hold no inf or
+// NaN after a successful `factor` of a finite matrix, so 0 c is a zero.) (Four rows
 // per pass in the factorization's update gained nothing: its time is in the pivot search, the
 // scatter and the loop control, not in the update.)
 // ---------------------------------------------------------------------------------------------
@@ -735,19 +737,24 @@ mod tests {
         }
     }
 
-    /// The substitutions column by column, as `dense_solve` did before its blocking.
+    /// The substitutions column by column, as `dense_solve` did before its blocking (with its
+    /// skip of a zero `b_k`).
     fn solve_by_columns(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
         for (k, &p) in ipiv.iter().enumerate() {
             b.swap(k, p);
         }
         for k in 0..n {
             let bk = b[k];
-            axpy(&mut b[k + 1..], -bk, &cols[k * n + k + 1..(k + 1) * n]);
+            if bk != 0.0 {
+                axpy(&mut b[k + 1..], -bk, &cols[k * n + k + 1..(k + 1) * n]);
+            }
         }
         for k in (0..n).rev() {
             b[k] *= cols[k * n + k];
             let bk = b[k];
-            axpy(&mut b[..k], -bk, &cols[k * n..k * n + k]);
+            if bk != 0.0 {
+                axpy(&mut b[..k], -bk, &cols[k * n..k * n + k]);
+            }
         }
     }
 
@@ -763,12 +770,22 @@ mod tests {
             if lu.is_banded() {
                 continue; // n = 1: a band is as cheap
             }
-            let b0 = rng.vector(n);
+            // zeros in b: the old loop skipped them, the blocked one adds +-0 (which can only
+            // change the sign of a zero)
+            let mut b0 = rng.vector(n);
+            for (i, x) in b0.iter_mut().enumerate() {
+                if i % 3 == 1 {
+                    *x = 0.0;
+                }
+            }
             let mut blocked = b0.clone();
             dense_solve(n, &lu.cols, &lu.ipiv, &mut blocked);
             let mut plain = b0;
             solve_by_columns(n, &lu.cols, &lu.ipiv, &mut plain);
-            assert_eq!(blocked, plain, "n = {n}");
+            for (x, y) in blocked.iter().zip(&plain) {
+                let same = x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0);
+                assert!(same, "n = {n}: {x:e} vs {y:e}");
+            }
         }
     }
 

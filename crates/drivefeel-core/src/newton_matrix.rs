@@ -14,7 +14,7 @@
 //! ```
 //!
 //! so only the reduced matrix of size `|R|` is factored: the vehicle launch's 41 states become
-//! 22-24 (a factorization about a sixth of the full one's cost, a solve about a third). `d_k <= 0`
+//! 22-24 (a factorization a seventh to a fifth of the full one's cost, a solve about a third). `d_k <= 0`
 //! keeps every pivot `1 - c d_k >= 1`, so the elimination needs no pivoting; a state that feeds
 //! itself back positively stays in `R`. `K` is chosen from the Jacobian's values at every new
 //! Jacobian (greedily: first the states with a zero diagonal, then those with a negative one,
@@ -197,8 +197,9 @@ impl NewtonMatrix {
         self.kr_start.push(self.kr.len());
         self.p.fill(0.0);
         for &(a, kp, v) in &self.rk {
+            let zero_diag = self.diag[kp] == 0.0;
             for &(b, w) in &self.kr[self.kr_start[kp]..self.kr_start[kp + 1]] {
-                if self.diag[kp] == 0.0 {
+                if zero_diag {
                     self.p[a * nr + b] += v * w;
                 } else {
                     self.pd.push((a * nr + b, kp, v * w));
