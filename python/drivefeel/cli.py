@@ -499,13 +499,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
         return EXIT_MODEL
     runs: list[tuple[str, drivefeel.Result]] = []
     values: dict[str, dict[str, Any]] = {}
-    config = None
+    configs: list[experiment.metrics.MetricsConfig] = []
     for label, path in zip(_labels(args.experiments), args.experiments, strict=True):
         doc = experiment.read_experiment(path)
         if doc is None:
             print(f"drivefeel compare: error: {path} is not an experiment file", file=sys.stderr)
             return EXIT_MODEL
         config = experiment.metrics_config(doc)
+        configs.append(config)
         result = drivefeel.load(path).simulate()
         runs.append((label, result))
         values[label] = experiment.compute_metrics(result, config)
@@ -513,7 +514,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     writers: dict[str, Writer] = {
         "metrics.json": lambda p: _write_json(p, values),
         "metrics.csv": lambda p: p.write_text(_metrics_csv(values), encoding="utf-8"),
-        f"compare.{args.format}": lambda p: experiment.launch_figure(runs, p, config),
+        f"compare.{args.format}": lambda p: experiment.launch_figure(runs, p, configs),
     }
     for label, result in runs:
         writers[f"{label}.csv"] = result.to_csv

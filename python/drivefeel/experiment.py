@@ -73,20 +73,26 @@ def _series(result: Mapping[str, Array], name: str) -> Array | None:
 def launch_figure(
     runs: Sequence[tuple[str, Mapping[str, Array]]],
     path: str | os.PathLike[str] | None = None,
-    config: metrics.MetricsConfig | None = None,
+    config: metrics.MetricsConfig | Sequence[metrics.MetricsConfig] | None = None,
     title: str | None = None,
 ) -> Figure:
     """Pedal and demands; engine and gearbox input speeds; acceleration; jerk; one line per
     run (the source paper's Figure 9 layout). Acceleration and jerk are drawn filtered as the
-    metrics see them (`metrics.signals`)."""
+    metrics see them (`metrics.signals`), with one config for all runs or one per run (as
+    `drivefeel compare` passes them: each experiment's own [metrics] table)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    config = config or metrics.MetricsConfig()
+    if isinstance(config, Sequence):
+        if len(config) != len(runs):
+            raise ValueError(f"{len(config)} metrics configs for {len(runs)} runs")
+        configs = list(config)
+    else:
+        configs = [config or metrics.MetricsConfig()] * len(runs)
     fig = Figure(figsize=(10.0, 10.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots(4, 1, sharex=True)[:]
-    for label, r in runs:
+    for (label, r), cfg in zip(runs, configs, strict=True):
         t = r["time"]
         for name, style in (("pedal", "-"), ("brake", ":"), ("clutch", "--")):
             y = _series(r, f"{name}.y")
@@ -97,7 +103,7 @@ def launch_figure(
             if y is not None:
                 ax[1].plot(t, y * RPM, style, linewidth=1.0, label=f"{label} {name}")
         if ACCEL in r:
-            sig = metrics.signals(t, r[ACCEL], config)
+            sig = metrics.signals(t, r[ACCEL], cfg)
             ax[2].plot(sig["t"], sig["a_f"], linewidth=1.0, label=f"{label} a_x (filtered)")
             ax[3].plot(sig["t"], sig["jerk"], linewidth=1.0, label=f"{label} jerk")
     ylabels = ("demand [-]", "speed [rpm]", "acceleration [m/s²]", "jerk [m/s³]")

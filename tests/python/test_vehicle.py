@@ -259,6 +259,25 @@ def test_cli_compare(tmp_path: Path) -> None:
     assert set(m) == {"Launch", "LaunchFirm"}
 
 
+def test_launch_figure_filters_each_run_with_its_own_config() -> None:
+    # two runs of one acceleration record, drawn with different jerk filters (as `compare`
+    # does for experiments with different [metrics] tables): each jerk line is the one the
+    # metrics of that run see
+    t = np.linspace(0.0, 4.0, 2001)
+    a = np.tanh(3.0 * (t - 1.0)) + 0.2 * np.sin(2 * np.pi * 15.0 * t)
+    run = {"time": t, "chassis.a": a}
+    cfgs = [metrics.MetricsConfig(jerk_cutoff=5.0), metrics.MetricsConfig(jerk_cutoff=None)]
+    fig = experiment.launch_figure([("soft", run), ("raw", run)], None, cfgs)
+    lines = fig.axes[3].get_lines()
+    assert len(lines) == 2
+    for line, cfg in zip(lines, cfgs, strict=True):
+        expected = metrics.signals(t, a, cfg)["jerk"]
+        assert np.array_equal(line.get_ydata(), expected)
+    assert not np.allclose(lines[0].get_ydata(), lines[1].get_ydata())
+    with pytest.raises(ValueError, match="2 metrics configs for 1 runs"):
+        experiment.launch_figure([("soft", run)], None, cfgs)
+
+
 def test_metrics_module_is_the_one_used() -> None:
     assert experiment.metrics is metrics
 
