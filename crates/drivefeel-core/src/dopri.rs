@@ -243,10 +243,9 @@ impl<'a> Dopri5<'a> {
 }
 
 /// The continuous extension of a step `[t_old, t_old + h]` at `t`.
-fn eval_cont(cont: &[Vec<f64>; 5], t_old: f64, h: f64, t: f64, out: &mut [f64]) {
+fn eval_cont(c: &[Vec<f64>; 5], t_old: f64, h: f64, t: f64, out: &mut [f64]) {
     let s = if h > 0.0 { (t - t_old) / h } else { 0.0 };
     let s1 = 1.0 - s;
-    let c = cont;
     for (i, o) in out.iter_mut().enumerate() {
         *o = c[0][i] + s * (c[1][i] + s1 * (c[2][i] + s * (c[3][i] + s1 * c[4][i])));
     }

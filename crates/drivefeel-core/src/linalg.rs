@@ -333,29 +333,6 @@ fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
     }
 }
 
-/// Four partial sums: a single running sum is one long chain of dependent additions (the
-/// compiler may not reassociate floating point), four run in parallel.
-#[cfg(test)]
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len().min(y.len());
-    let (x, y) = (&x[..n], &y[..n]);
-    let mut acc = [0.0f64; 4];
-    let mut i = 0;
-    while i + 4 <= n {
-        acc[0] += x[i] * y[i];
-        acc[1] += x[i + 1] * y[i + 1];
-        acc[2] += x[i + 2] * y[i + 2];
-        acc[3] += x[i + 3] * y[i + 3];
-        i += 4;
-    }
-    let mut tail = 0.0;
-    while i < n {
-        tail += x[i] * y[i];
-        i += 1;
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
-
 /// Offset of the first entry of largest magnitude (LAPACK idamax picks the first, too).
 fn argmax_abs<I: Iterator<Item = f64>>(values: I) -> usize {
     let mut best = (0, -1.0);
@@ -642,6 +619,10 @@ mod tests {
 
     fn norm(v: &[f64]) -> f64 {
         v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
+
+    fn dot(x: &[f64], y: &[f64]) -> f64 {
+        x.iter().zip(y).map(|(a, b)| a * b).sum()
     }
 
     /// ||A x - b|| / ||b||.
