@@ -1,7 +1,8 @@
 //! State-event location shared by the integrators: after each accepted step the root functions
 //! are sampled on the step's interpolant, and the earliest sign change is located by the
 //! Illinois method (a regula falsi that halves the retained end's value when the same end is
-//! kept twice; Dowell and Jarratt, BIT 11, 1971).
+//! kept twice; Dowell and Jarratt, BIT 11, 1971), with a bisection step wherever the secant
+//! would not shrink the bracket.
 //!
 //! Samples inside the step (the explicit method's long steps use the quarter points) catch a
 //! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
@@ -128,9 +129,16 @@ impl RootFinder {
                 break;
             }
             // max/min, not clamp: clamp panics on NaN bounds
-            let tm = (tb - (gb * (tb - ta) / (gb - ga))).max(ta).min(tb);
+            let mut tm = (tb - (gb * (tb - ta) / (gb - ga))).max(ta).min(tb);
             if !tm.is_finite() {
                 return tb;
+            }
+            if tm <= ta || tm >= tb {
+                // the secant lands on an end and the bracket would not shrink: with one end's
+                // value tiny against the other's (a root function that reads exactly 0 there,
+                // nudged to the smallest positive number) it lands there again and again, and
+                // the search used to end at the step's end. Bisect instead.
+                tm = ta + 0.5 * (tb - ta);
             }
             interp(tm, &mut self.ybuf);
             g(tm, &self.ybuf, &mut self.gm);
@@ -191,5 +199,31 @@ mod tests {
         rf.start(&g2, 0.0, &[0.0]);
         let found = rf.after_step(&g2, &interp, 0.0, 1.0, &[1.0]);
         assert!(found.is_some_and(|(t, _)| (0.0..=1.0).contains(&t)));
+    }
+
+    #[test]
+    fn locates_a_root_behind_a_plateau_of_the_smallest_positive_value() {
+        // The friction elements' root functions read f64::MIN_POSITIVE where their value is
+        // exactly 0 (friction.rs, `valid`). Here g = 0.25 - t, then that plateau on
+        // [0.25, 0.5], then 0.5 - t: the sign changes at 0.5. The secant from [0, 1] lands at
+        // 1/3, on the plateau, and from there on the plateau's end again and again (its value
+        // is nothing against g(1) = -0.5); the search ended at the step's end, t = 1 (the
+        // shipped launch's clutch engaged 0.29 ms late this way).
+        let mut rf = RootFinder::new(1, 1, 1);
+        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
+            r[0] = if y[0] < 0.25 {
+                0.25 - y[0]
+            } else if y[0] <= 0.5 {
+                f64::MIN_POSITIVE
+            } else {
+                0.5 - y[0]
+            };
+        };
+        let interp = |t: f64, y: &mut [f64]| y[0] = t;
+        rf.start(&g, 0.0, &[0.0]);
+        let (t, _) = rf
+            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
+            .expect("a root");
+        assert!(t >= 0.5 && t - 0.5 < 1e-12, "{t}");
     }
 }
