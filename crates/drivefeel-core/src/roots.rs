@@ -22,6 +22,37 @@ pub struct RootFinder {
     ga: Vec<f64>,
     gq: Vec<f64>,
     ybuf: Vec<f64>,
+    /// The crossed functions of a sub-interval, by their secant estimate of the crossing.
+    cand: Vec<(f64, usize)>,
+    /// All root functions at the ends of the last search's final bracket, and at the ends of
+    /// the earliest root's.
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    best_lo: Vec<f64>,
+    best_hi: Vec<f64>,
+}
+
+/// The Illinois iteration bisects when this many steps have not halved its bracket.
+const LOOKBACK: usize = 4;
+
+/// A bracket `[ta, tb]` of one root function with its values there.
+#[derive(Clone, Copy)]
+struct Bracket {
+    ta: f64,
+    ga: f64,
+    tb: f64,
+    gb: f64,
+}
+
+/// Whether the sign changes from `a` to `b` (`b` may be 0; a non-finite value is no sign change:
+/// a root function that is NaN somewhere is the element's error, not an event).
+fn crossed(a: f64, b: f64) -> bool {
+    a.is_finite() && b.is_finite() && a != 0.0 && (b == 0.0 || (a < 0.0) != (b < 0.0))
+}
+
+/// The bracket is as narrow as the root search makes it.
+fn converged(ta: f64, tb: f64) -> bool {
+    tb - ta <= 4.0 * f64::EPSILON * tb.abs().max(1.0)
 }
 
 impl RootFinder {
@@ -36,6 +67,11 @@ impl RootFinder {
             ga: z(),
             gq: z(),
             ybuf: vec![0.0; n_y],
+            cand: Vec::with_capacity(n_roots),
+            lo: z(),
+            hi: z(),
+            best_lo: z(),
+            best_hi: z(),
         }
     }
 
@@ -86,6 +122,16 @@ impl RootFinder {
     }
 
     /// The earliest sign change of any root function on `[t_a, t_b]` (values `ga`, `gq`).
+    ///
+    /// The crossed functions are refined in the order of their secant estimates, so that the
+    /// earliest usually comes first; each later one is then judged by its value at the ends of
+    /// the earliest root's final bracket, which the search evaluated anyway: not crossed at
+    /// its right end, it is later (skipped); crossed already at its left end, it is earlier
+    /// (refined on the part before it); crossed in between, it shares the bracket, the
+    /// narrowest the search makes, and the first one stays (identical functions, four
+    /// brakes, keep their index order). Refining every crossed function over the whole
+    /// sub-interval cost the launch 400 root evaluations at the brakes' release (functions that
+    /// end within rounding of 0, where the secant is slow).
     fn earliest(
         &mut self,
         g: &RootFn,
@@ -93,65 +139,122 @@ impl RootFinder {
         t_a: f64,
         t_b: f64,
     ) -> Option<(f64, usize)> {
-        let mut best: Option<(f64, usize)> = None;
+        self.cand.clear();
         for r in 0..self.n {
-            let (a0, b0) = (self.ga[r], self.gq[r]);
-            // a non-finite value is no sign change (a root function that is NaN somewhere is
-            // the element's error, not an event)
-            let crossed = a0.is_finite()
-                && b0.is_finite()
-                && a0 != 0.0
-                && (b0 == 0.0 || (a0 < 0.0) != (b0 < 0.0));
-            if !crossed {
-                continue;
-            }
-            let tb = self.illinois(g, interp, r, (t_a, a0), (t_b, b0));
-            if best.is_none_or(|(tbest, _)| tb < tbest) {
-                best = Some((tb, r));
+            let (a, b) = (self.ga[r], self.gq[r]);
+            if crossed(a, b) {
+                let est = t_b - b * (t_b - t_a) / (b - a);
+                self.cand.push((if est.is_finite() { est } else { t_b }, r));
             }
         }
-        best
+        self.cand
+            .sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let mut best: Option<Bracket> = None;
+        let mut best_r = 0;
+        for k in 0..self.cand.len() {
+            let r = self.cand[k].1;
+            let a = self.ga[r];
+            let start = match best {
+                None => {
+                    self.hi.copy_from_slice(&self.gq);
+                    Bracket {
+                        ta: t_a,
+                        ga: a,
+                        tb: t_b,
+                        gb: self.gq[r],
+                    }
+                }
+                Some(bb) => {
+                    if !crossed(a, self.best_hi[r]) {
+                        continue; // later than the earliest so far
+                    }
+                    let before_lo = crossed(a, self.best_lo[r]);
+                    if !before_lo && converged(bb.ta, bb.tb) {
+                        continue; // in the earliest root's final bracket
+                    }
+                    let (tb, gb, src) = if before_lo {
+                        (bb.ta, self.best_lo[r], &self.best_lo)
+                    } else {
+                        (bb.tb, self.best_hi[r], &self.best_hi)
+                    };
+                    self.hi.copy_from_slice(src);
+                    Bracket {
+                        ta: t_a,
+                        ga: a,
+                        tb,
+                        gb,
+                    }
+                }
+            };
+            self.lo.copy_from_slice(&self.ga);
+            let fin = self.illinois(g, interp, r, start);
+            if best.is_none_or(|bb| fin.tb < bb.tb) {
+                best = Some(fin);
+                best_r = r;
+                std::mem::swap(&mut self.lo, &mut self.best_lo);
+                std::mem::swap(&mut self.hi, &mut self.best_hi);
+            }
+        }
+        best.map(|bb| (bb.tb, best_r))
     }
 
-    /// Illinois iteration on root function `r` over a bracket; returns the right end of the
-    /// final bracket (the sign has changed there).
+    /// Illinois iteration on root function `r` over a bracket, with a bisection step whenever
+    /// the secant would not shrink it or [`LOOKBACK`] steps have not halved it; returns the final
+    /// bracket (the sign has changed at its right end), with every root function's values at
+    /// its ends in `lo` and `hi` (on entry: at the start bracket's ends).
     fn illinois(
         &mut self,
         g: &RootFn,
         interp: &dyn Fn(f64, &mut [f64]),
         r: usize,
-        (mut ta, mut ga): (f64, f64),
-        (mut tb, mut gb): (f64, f64),
-    ) -> f64 {
+        start: Bracket,
+    ) -> Bracket {
+        let Bracket {
+            mut ta,
+            mut ga,
+            mut tb,
+            mut gb,
+        } = start;
         let mut side = 0i8;
-        for _ in 0..100 {
-            if gb == 0.0 || (tb - ta) <= 4.0 * f64::EPSILON * tb.abs().max(1.0) {
+        // the bracket's widths before the last LOOKBACK steps
+        let mut width = [tb - ta; LOOKBACK];
+        for it in 0..100 {
+            if gb == 0.0 || converged(ta, tb) {
                 break;
             }
             // max/min, not clamp: clamp panics on NaN bounds
             let mut tm = (tb - (gb * (tb - ta) / (gb - ga))).max(ta).min(tb);
             if !tm.is_finite() {
-                return tb;
+                break;
             }
-            if tm <= ta || tm >= tb {
-                // the secant lands on an end and the bracket would not shrink: with one end's
-                // value tiny against the other's (a root function that reads exactly 0 there,
-                // nudged to the smallest positive number) it lands there again and again, and
-                // the search used to end at the step's end. Bisect instead.
+            // The secant landing on an end would not shrink the bracket: with one end's value
+            // tiny against the other's (a function that reads exactly 0 there, nudged to the
+            // smallest positive number) it lands there again and again, and the search used
+            // to end at the step's end. A function that ends within rounding of 0 makes the
+            // secant crawl. Both bisect.
+            if tm <= ta || tm >= tb || (it >= LOOKBACK && tb - ta > 0.5 * width[it % LOOKBACK]) {
                 tm = ta + 0.5 * (tb - ta);
             }
+            width[it % LOOKBACK] = tb - ta;
             interp(tm, &mut self.ybuf);
             g(tm, &self.ybuf, &mut self.gm);
             let gmv = self.gm[r];
-            if gmv == 0.0 {
-                return tm;
-            }
             if !gmv.is_finite() {
-                return tb;
+                break;
+            }
+            if gmv == 0.0 {
+                self.hi.copy_from_slice(&self.gm);
+                return Bracket {
+                    ta,
+                    ga,
+                    tb: tm,
+                    gb: 0.0,
+                };
             }
             if (gmv < 0.0) == (ga < 0.0) {
                 ta = tm;
                 ga = gmv;
+                self.lo.copy_from_slice(&self.gm);
                 if side == -1 {
                     gb *= 0.5;
                 }
@@ -159,13 +262,14 @@ impl RootFinder {
             } else {
                 tb = tm;
                 gb = gmv;
+                self.hi.copy_from_slice(&self.gm);
                 if side == 1 {
                     ga *= 0.5;
                 }
                 side = 1;
             }
         }
-        tb
+        Bracket { ta, ga, tb, gb }
     }
 }
 
@@ -225,5 +329,61 @@ mod tests {
             .after_step(&g, &interp, 0.0, 1.0, &[1.0])
             .expect("a root");
         assert!(t >= 0.5 && t - 0.5 < 1e-12, "{t}");
+    }
+
+    #[test]
+    fn a_root_near_a_tiny_offset_costs_tens_of_evaluations_not_a_hundred() {
+        // exp(-t / 0.01) - 1e-12 crosses at t = 0.01 ln(1e12): a function that decays to
+        // within rounding of 0 before it crosses (a brake's capacity margin as its pressure
+        // decays). The Illinois secant alone crawls (67 evaluations); with the bisection of a
+        // bracket that four steps have not halved, about 30.
+        let calls = std::cell::Cell::new(0usize);
+        let mut rf = RootFinder::new(1, 1, 1);
+        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
+            calls.set(calls.get() + 1);
+            r[0] = (-y[0] / 0.01).exp() - 1e-12;
+        };
+        let interp = |t: f64, y: &mut [f64]| y[0] = t;
+        rf.start(&g, 0.0, &[0.0]);
+        calls.set(0);
+        let (t, _) = rf
+            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
+            .expect("a root");
+        let exact = 0.01 * 1e12f64.ln();
+        assert!((t - exact).abs() < 1e-12, "{t} vs {exact}");
+        // one evaluation is the step end's
+        assert!(calls.get() <= 35, "{} evaluations", calls.get());
+    }
+
+    #[test]
+    fn the_earliest_of_several_crossings_wins_and_identical_ones_keep_their_order() {
+        // roots 0 and 2 identical (crossing at 0.7), root 1 at 0.4, root 3 never
+        let mut rf = RootFinder::new(4, 1, 1);
+        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
+            r[0] = 0.7 - y[0];
+            r[1] = (0.4 - y[0]) * 3.0;
+            r[2] = 0.7 - y[0];
+            r[3] = 1.0;
+        };
+        let interp = |t: f64, y: &mut [f64]| y[0] = t;
+        rf.start(&g, 0.0, &[0.0]);
+        let (t, i) = rf
+            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
+            .expect("a root");
+        assert_eq!(i, 1);
+        assert!((t - 0.4).abs() < 1e-15, "{t}");
+        // without root 1, the first of the two identical ones
+        let g2 = |_t: f64, y: &[f64], r: &mut [f64]| {
+            r[0] = 0.7 - y[0];
+            r[1] = 1.0;
+            r[2] = 0.7 - y[0];
+            r[3] = 1.0;
+        };
+        rf.start(&g2, 0.0, &[0.0]);
+        let (t, i) = rf
+            .after_step(&g2, &interp, 0.0, 1.0, &[1.0])
+            .expect("a root");
+        assert_eq!(i, 0);
+        assert!((t - 0.7).abs() < 1e-15, "{t}");
     }
 }

@@ -92,7 +92,11 @@ fn settled(events: &[EventRecord]) -> Vec<(String, f64, String)> {
         });
     }
     out.into_iter()
-        .map(|s| {
+        .map(|mut s| {
+            // merged events list their elements in the order they first moved: compare sets
+            if let Some(tr) = s.tr.as_mut() {
+                tr.sort();
+            }
             let d = match &s.tr {
                 Some(tr) => tr
                     .iter()
