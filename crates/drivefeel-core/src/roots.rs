@@ -129,7 +129,9 @@ impl RootFinder {
     /// its right end, it is later (skipped); crossed already at its left end, it is earlier
     /// (refined on the part before it); crossed in between, it shares the bracket, the
     /// narrowest the search makes, and the first one stays (identical functions, four
-    /// brakes, keep their index order). Refining every crossed function over the whole
+    /// brakes, keep their index order). This judges by the sign at two points, so it takes
+    /// each function to cross once within the sub-interval, as the sampling does (a second
+    /// crossing within one step goes unseen either way). Refining every crossed function over the whole
     /// sub-interval cost the launch 400 root evaluations at the brakes' release (functions that
     /// end within rounding of 0, where the secant is slow).
     fn earliest(
@@ -147,14 +149,24 @@ impl RootFinder {
                 self.cand.push((if est.is_finite() { est } else { t_b }, r));
             }
         }
+        if self.cand.is_empty() {
+            return None; // most steps
+        }
+        // the keys are unique (index tie-break): the unstable sort gives the stable order and
+        // never allocates
         self.cand
-            .sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            .sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
         let mut best: Option<Bracket> = None;
         let mut best_r = 0;
         for k in 0..self.cand.len() {
             let r = self.cand[k].1;
             let a = self.ga[r];
-            let start = match best {
+            let judged = best.filter(|_| {
+                // a value that is not finite at the earliest root's bracket cannot judge this
+                // one: refine it over the whole sub-interval, as if it came first
+                self.best_lo[r].is_finite() && self.best_hi[r].is_finite()
+            });
+            let start = match judged {
                 None => {
                     self.hi.copy_from_slice(&self.gq);
                     Bracket {
@@ -355,35 +367,59 @@ mod tests {
         assert!(calls.get() <= 35, "{} evaluations", calls.get());
     }
 
-    #[test]
-    fn the_earliest_of_several_crossings_wins_and_identical_ones_keep_their_order() {
-        // roots 0 and 2 identical (crossing at 0.7), root 1 at 0.4, root 3 never
-        let mut rf = RootFinder::new(4, 1, 1);
-        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
-            r[0] = 0.7 - y[0];
-            r[1] = (0.4 - y[0]) * 3.0;
-            r[2] = 0.7 - y[0];
-            r[3] = 1.0;
+    /// The earliest root of `g` (4 functions of `t`) on the step [0, 1], and the number of
+    /// root-function evaluations it took beyond the step's end.
+    fn search(g: &dyn Fn(f64, &mut [f64])) -> (Option<(f64, usize)>, usize) {
+        let calls = std::cell::Cell::new(0usize);
+        let gf = |_t: f64, y: &[f64], r: &mut [f64]| {
+            calls.set(calls.get() + 1);
+            g(y[0], r);
         };
         let interp = |t: f64, y: &mut [f64]| y[0] = t;
-        rf.start(&g, 0.0, &[0.0]);
-        let (t, i) = rf
-            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
-            .expect("a root");
+        let mut rf = RootFinder::new(4, 1, 1);
+        rf.start(&gf, 0.0, &[0.0]);
+        calls.set(0);
+        let found = rf.after_step(&gf, &interp, 0.0, 1.0, &[1.0]);
+        (found, calls.get() - 1)
+    }
+
+    #[test]
+    fn the_earliest_of_several_crossings_wins_and_identical_ones_keep_their_order() {
+        // q = 0.5 - t + 0.05 t^2 crosses at 0.5132 and looks earliest by its secant estimate
+        // (0.53); e = exp(-10 t) - exp(-3) crosses at 0.3 but its estimate is 0.95: it is
+        // refined second, on the part before q's root, and wins
+        let q = |t: f64| 0.5 - t + 0.05 * t * t;
+        let e = |t: f64| (-10.0 * t).exp() - (-3.0f64).exp();
+        let (found, _) = search(&|t, r| {
+            r.copy_from_slice(&[q(t), e(t), 1.0, 1.0]);
+        });
+        let (t, i) = found.expect("a root");
         assert_eq!(i, 1);
-        assert!((t - 0.4).abs() < 1e-15, "{t}");
-        // without root 1, the first of the two identical ones
-        let g2 = |_t: f64, y: &[f64], r: &mut [f64]| {
-            r[0] = 0.7 - y[0];
-            r[1] = 1.0;
-            r[2] = 0.7 - y[0];
-            r[3] = 1.0;
-        };
-        rf.start(&g2, 0.0, &[0.0]);
-        let (t, i) = rf
-            .after_step(&g2, &interp, 0.0, 1.0, &[1.0])
-            .expect("a root");
-        assert_eq!(i, 0);
-        assert!((t - 0.7).abs() < 1e-15, "{t}");
+        assert!((t - 0.3).abs() < 1e-14, "{t}");
+        // two identical copies of q (four brakes): the first keeps the event, and the second
+        // is not refined again (the old search refined both: 19 evaluations)
+        let (found, calls) = search(&|t, r| {
+            r.copy_from_slice(&[1.0, q(t), 1.0, q(t)]);
+        });
+        let (t, i) = found.expect("a root");
+        assert_eq!(i, 1);
+        let exact = (1.0 - 0.9f64.sqrt()) / 0.1;
+        assert!((t - exact).abs() < 1e-14, "{t} vs {exact}");
+        assert!(calls <= 16, "{calls} evaluations");
+        // a function that is NaN at q's root is not judged there but refined on its own
+        // (crossing at 0.3, NaN on [0.45, 0.55])
+        let (found, _) = search(&|t, r| {
+            let n = if t < 0.45 {
+                t - 0.3
+            } else if t <= 0.55 {
+                f64::NAN
+            } else {
+                0.2
+            };
+            r.copy_from_slice(&[q(t), n, 1.0, 1.0]);
+        });
+        let (t, i) = found.expect("a root");
+        assert_eq!(i, 1);
+        assert!((t - 0.3).abs() < 1e-14, "{t}");
     }
 }
