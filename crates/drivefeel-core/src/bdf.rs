@@ -26,9 +26,9 @@
 //! `newton_matrix::NewtonMatrix`: the states whose derivatives read no other such state and at
 //! most damp themselves (twists, travels, integrated outputs, pressure lags) are eliminated by
 //! a Schur complement, and the reduced matrix is factored by `linalg::Lu` (banded after a
-//! reverse Cuthill-McKee ordering when its structure allows). Dense output is the interpolating polynomial of the last step. No
-//! allocation per step (only at restarts and new Jacobians: the partition and its coupling
-//! lists).
+//! reverse Cuthill-McKee ordering when its structure allows). Dense output is the
+//! interpolating polynomial of the last step. No allocation per step (only at restarts and new
+//! Jacobians: the partition and its coupling lists).
 
 use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
 use crate::newton_matrix::NewtonMatrix;

@@ -2,7 +2,7 @@
 //! are sampled on the step's interpolant, and the earliest sign change is located by the
 //! Illinois method (a regula falsi that halves the retained end's value when the same end is
 //! kept twice; Dowell and Jarratt, BIT 11, 1971), with a bisection step wherever the secant
-//! would not shrink the bracket.
+//! would not shrink the bracket or has not halved it in [`LOOKBACK`] steps.
 //!
 //! Samples inside the step (the explicit method's long steps use the quarter points) catch a
 //! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
@@ -131,9 +131,9 @@ impl RootFinder {
     /// narrowest the search makes, and the first one stays (identical functions, four
     /// brakes, keep their index order). This judges by the sign at two points, so it takes
     /// each function to cross once within the sub-interval, as the sampling does (a second
-    /// crossing within one step goes unseen either way). Refining every crossed function over the whole
-    /// sub-interval cost the launch 400 root evaluations at the brakes' release (functions that
-    /// end within rounding of 0, where the secant is slow).
+    /// crossing within one step goes unseen either way). Refining every crossed function over
+    /// the whole sub-interval cost the launch 400 root evaluations at the brakes' release
+    /// (functions that end within rounding of 0, where the secant is slow).
     fn earliest(
         &mut self,
         g: &RootFn,
@@ -166,16 +166,9 @@ impl RootFinder {
                 // one: refine it over the whole sub-interval, as if it came first
                 self.best_lo[r].is_finite() && self.best_hi[r].is_finite()
             });
-            let start = match judged {
-                None => {
-                    self.hi.copy_from_slice(&self.gq);
-                    Bracket {
-                        ta: t_a,
-                        ga: a,
-                        tb: t_b,
-                        gb: self.gq[r],
-                    }
-                }
+            // the right end of this function's bracket, and every function's values there
+            let (tb, src) = match judged {
+                None => (t_b, &self.gq),
                 Some(bb) => {
                     if !crossed(a, self.best_hi[r]) {
                         continue; // later than the earliest so far
@@ -184,20 +177,20 @@ impl RootFinder {
                     if !before_lo && converged(bb.ta, bb.tb) {
                         continue; // in the earliest root's final bracket
                     }
-                    let (tb, gb, src) = if before_lo {
-                        (bb.ta, self.best_lo[r], &self.best_lo)
+                    if before_lo {
+                        (bb.ta, &self.best_lo)
                     } else {
-                        (bb.tb, self.best_hi[r], &self.best_hi)
-                    };
-                    self.hi.copy_from_slice(src);
-                    Bracket {
-                        ta: t_a,
-                        ga: a,
-                        tb,
-                        gb,
+                        (bb.tb, &self.best_hi)
                     }
                 }
             };
+            let start = Bracket {
+                ta: t_a,
+                ga: a,
+                tb,
+                gb: src[r],
+            };
+            self.hi.copy_from_slice(src);
             self.lo.copy_from_slice(&self.ga);
             let fin = self.illinois(g, interp, r, start);
             if best.is_none_or(|bb| fin.tb < bb.tb) {
@@ -317,56 +310,6 @@ mod tests {
         assert!(found.is_some_and(|(t, _)| (0.0..=1.0).contains(&t)));
     }
 
-    #[test]
-    fn locates_a_root_behind_a_plateau_of_the_smallest_positive_value() {
-        // The friction elements' root functions read f64::MIN_POSITIVE where their value is
-        // exactly 0 (friction.rs, `valid`). Here g = 0.25 - t, then that plateau on
-        // [0.25, 0.5], then 0.5 - t: the sign changes at 0.5. The secant from [0, 1] lands at
-        // 1/3, on the plateau, and from there on the plateau's end again and again (its value
-        // is nothing against g(1) = -0.5); the search ended at the step's end, t = 1 (the
-        // shipped launch's clutch engaged 0.29 ms late this way).
-        let mut rf = RootFinder::new(1, 1, 1);
-        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
-            r[0] = if y[0] < 0.25 {
-                0.25 - y[0]
-            } else if y[0] <= 0.5 {
-                f64::MIN_POSITIVE
-            } else {
-                0.5 - y[0]
-            };
-        };
-        let interp = |t: f64, y: &mut [f64]| y[0] = t;
-        rf.start(&g, 0.0, &[0.0]);
-        let (t, _) = rf
-            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
-            .expect("a root");
-        assert!(t >= 0.5 && t - 0.5 < 1e-12, "{t}");
-    }
-
-    #[test]
-    fn a_root_near_a_tiny_offset_costs_tens_of_evaluations_not_a_hundred() {
-        // exp(-t / 0.01) - 1e-12 crosses at t = 0.01 ln(1e12): a function that decays to
-        // within rounding of 0 before it crosses (a brake's capacity margin as its pressure
-        // decays). The Illinois secant alone crawls (67 evaluations); with the bisection of a
-        // bracket that four steps have not halved, about 30.
-        let calls = std::cell::Cell::new(0usize);
-        let mut rf = RootFinder::new(1, 1, 1);
-        let g = |_t: f64, y: &[f64], r: &mut [f64]| {
-            calls.set(calls.get() + 1);
-            r[0] = (-y[0] / 0.01).exp() - 1e-12;
-        };
-        let interp = |t: f64, y: &mut [f64]| y[0] = t;
-        rf.start(&g, 0.0, &[0.0]);
-        calls.set(0);
-        let (t, _) = rf
-            .after_step(&g, &interp, 0.0, 1.0, &[1.0])
-            .expect("a root");
-        let exact = 0.01 * 1e12f64.ln();
-        assert!((t - exact).abs() < 1e-12, "{t} vs {exact}");
-        // one evaluation is the step end's
-        assert!(calls.get() <= 35, "{} evaluations", calls.get());
-    }
-
     /// The earliest root of `g` (4 functions of `t`) on the step [0, 1], and the number of
     /// root-function evaluations it took beyond the step's end.
     fn search(g: &dyn Fn(f64, &mut [f64])) -> (Option<(f64, usize)>, usize) {
@@ -381,6 +324,44 @@ mod tests {
         calls.set(0);
         let found = rf.after_step(&gf, &interp, 0.0, 1.0, &[1.0]);
         (found, calls.get() - 1)
+    }
+
+    #[test]
+    fn locates_a_root_behind_a_plateau_of_the_smallest_positive_value() {
+        // The friction elements' root functions read f64::MIN_POSITIVE where their value is
+        // exactly 0 (friction.rs, `valid`). Here g = 0.25 - t, then that plateau on
+        // [0.25, 0.5], then 0.5 - t: the sign changes at 0.5. The secant from [0, 1] lands at
+        // 1/3, on the plateau, and from there on the plateau's end again and again (its value
+        // is nothing against g(1) = -0.5); the search ended at the step's end, t = 1 (the
+        // shipped launch's clutch engaged 0.29 ms late this way).
+        let (found, _) = search(&|t, r| {
+            let g = if t < 0.25 {
+                0.25 - t
+            } else if t <= 0.5 {
+                f64::MIN_POSITIVE
+            } else {
+                0.5 - t
+            };
+            r.copy_from_slice(&[g, 1.0, 1.0, 1.0]);
+        });
+        let (t, _) = found.expect("a root");
+        assert!(t >= 0.5 && t - 0.5 < 1e-12, "{t}");
+    }
+
+    #[test]
+    fn a_root_near_a_tiny_offset_costs_tens_of_evaluations_not_a_hundred() {
+        // exp(-t / 0.01) - 1e-12 crosses at t = 0.01 ln(1e12): a function that decays to
+        // within rounding of 0 before it crosses (a brake's capacity margin as its pressure
+        // decays). The Illinois secant alone crawls (67 evaluations); with the bisection of a
+        // bracket that four steps have not halved, about 30.
+        let (found, calls) = search(&|t, r| {
+            r.copy_from_slice(&[(-t / 0.01).exp() - 1e-12, 1.0, 1.0, 1.0]);
+        });
+        let (t, _) = found.expect("a root");
+        let exact = 0.01 * 1e12f64.ln();
+        assert!((t - exact).abs() < 1e-12, "{t} vs {exact}");
+        // at most 35 with the step end's evaluation
+        assert!(calls <= 34, "{calls} evaluations besides the step end's");
     }
 
     #[test]
