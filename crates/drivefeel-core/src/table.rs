@@ -2,10 +2,27 @@
 //! from the first or last two rows (MSL `CombiTable1Ds` with linear segments and
 //! `LastTwoPoints` extrapolation). A one-row table is constant.
 
-#[derive(Debug, Clone)]
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[derive(Debug)]
 pub struct Table1D {
     x: Vec<f64>,
     y: Vec<f64>,
+    /// The segment of the last lookup, tried first: the arguments (an engine speed, a slip
+    /// speed) move little from one evaluation to the next, and a binary search over them costs
+    /// a mispredicted branch per level. Only a hint: it is checked, so a stale or shared value
+    /// (several threads) changes the time of a lookup, never its result.
+    hint: AtomicUsize,
+}
+
+impl Clone for Table1D {
+    fn clone(&self) -> Self {
+        Table1D {
+            x: self.x.clone(),
+            y: self.y.clone(),
+            hint: AtomicUsize::new(self.hint.load(Ordering::Relaxed)),
+        }
+    }
 }
 
 /// Why a table was rejected; the caller adds file, line, element and key.
@@ -45,6 +62,7 @@ impl Table1D {
         Ok(Table1D {
             x: rows.iter().map(|r| r[0]).collect(),
             y: rows.iter().map(|r| r[1]).collect(),
+            hint: AtomicUsize::new(0),
         })
     }
 
@@ -52,6 +70,7 @@ impl Table1D {
         Table1D {
             x: vec![0.0],
             y: vec![v],
+            hint: AtomicUsize::new(0),
         }
     }
 
@@ -62,9 +81,20 @@ impl Table1D {
         if n < 2 {
             return 0;
         }
-        // partition_point: first index with x_i > x
+        // segment i holds x_i <= x < x_(i+1), the first one all x below, the last all above
+        let h = self.hint.load(Ordering::Relaxed).min(n - 2);
+        if (h == 0 || self.x[h] <= x) && (h == n - 2 || x < self.x[h + 1]) {
+            return h;
+        }
+        let i = self.search(x);
+        self.hint.store(i, Ordering::Relaxed);
+        i
+    }
+
+    /// The segment by binary search (`partition_point`: the first index with `x_i > x`).
+    fn search(&self, x: f64) -> usize {
         let p = self.x.partition_point(|&xi| xi <= x);
-        p.saturating_sub(1).min(n - 2)
+        p.saturating_sub(1).min(self.x.len() - 2)
     }
 
     pub fn eval(&self, x: f64) -> f64 {
@@ -92,6 +122,40 @@ mod tests {
         assert_eq!(t.eval(1.0), 1.0);
         assert_eq!(t.eval(-1.0), 0.0); // slope 0.5 from the first two rows
         assert_eq!(t.eval(3.0), -1.0); // slope -1 from the last two rows
+    }
+
+    #[test]
+    fn segment_with_the_hint_is_the_searched_one() {
+        // any order of lookups: rising, falling, jumps, the breakpoints themselves, both
+        // extrapolations, NaN; the hint left by each lookup must not change the next one
+        let t = Table1D::new(&[
+            vec![0.0, 1.0],
+            vec![1.0, 3.0],
+            vec![2.5, 2.0],
+            vec![4.0, 0.0],
+            vec![7.0, 5.0],
+        ])
+        .unwrap();
+        let mut xs = vec![
+            -2.0,
+            0.0,
+            0.3,
+            1.0,
+            1.0,
+            0.999,
+            2.5,
+            4.0,
+            3.9,
+            7.0,
+            9.0,
+            6.9,
+            f64::NAN,
+        ];
+        xs.extend((0..200).map(|k| ((k * 37) % 101) as f64 * 0.09 - 0.5));
+        for x in xs {
+            let (i, j) = (t.segment(x), t.search(x));
+            assert_eq!(i, j, "x = {x}");
+        }
     }
 
     #[test]

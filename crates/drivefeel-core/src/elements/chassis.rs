@@ -43,7 +43,7 @@
 //! `sum F_s0 = m g cos gamma_0`, `sum x_i F_s0,i = -g sin gamma_0 (m h + 4 m_u r)`, equal left
 //! and right. The slips start at the free-rolling slip of the static load (`F_x = 0`).
 
-use super::tyre::{self, Tyre};
+use super::tyre::{self, fx_many, Tyre};
 use super::{input, Ctx, Element, Power};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
@@ -397,29 +397,40 @@ impl Chassis {
         (fs, zd, fs + p.m_u * G * cos_g)
     }
 
-    fn corner(&self, i: usize, body: &[f64; 4], u: &[f64], x: &[f64], cos_g: f64) -> Corner {
+    /// The four corners, each computed as `Corner` describes; phase by phase across the
+    /// corners so that their libm calls (the Magic Formula's, `tanh`) overlap (`fx_many`).
+    fn corners(&self, body: &[f64; 4], u: &[f64], x: &[f64], cos_g: f64) -> [Corner; 4] {
         let p = &self.p;
-        let (fs, zd, fz_raw) = self.load(i, body, x, cos_g);
-        let fz = fz_raw.max(0.0);
-        let v_bp = body[0] + (p.h - p.r) * body[2];
-        let vh = self.rows[HUB0 + i].dot(u);
-        let vrel = v_bp - vh;
-        let fh = p.c_hub * x[SHUB + i] + p.d_hub * vrel;
-        let omega = self.rows[WHEEL0 + i].dot(u);
-        let vsx = vh - omega * p.r;
-        let t = &p.tyres[i];
-        Corner {
-            fs,
-            zd,
-            fh,
-            vrel,
-            vh,
-            omega,
-            vsx,
-            fx: t.fx(x[SKAPPA + i], fz),
-            m_rr: p.c_rr * fz * p.r * (omega * p.r / p.v_eps).tanh(),
-            fz,
+        let mut k = [Corner::default(); 4];
+        for (i, ki) in k.iter_mut().enumerate() {
+            let (fs, zd, fz_raw) = self.load(i, body, x, cos_g);
+            let v_bp = body[0] + (p.h - p.r) * body[2];
+            let vh = self.rows[HUB0 + i].dot(u);
+            let vrel = v_bp - vh;
+            let omega = self.rows[WHEEL0 + i].dot(u);
+            *ki = Corner {
+                fs,
+                zd,
+                fh: p.c_hub * x[SHUB + i] + p.d_hub * vrel,
+                vrel,
+                vh,
+                omega,
+                vsx: vh - omega * p.r,
+                fx: 0.0,
+                m_rr: 0.0,
+                fz: fz_raw.max(0.0),
+            };
         }
+        let fx = fx_many(
+            std::array::from_fn(|i| &p.tyres[i]),
+            std::array::from_fn(|i| x[SKAPPA + i]),
+            k.map(|ki| ki.fz),
+        );
+        for (ki, fx) in k.iter_mut().zip(fx) {
+            ki.fx = fx;
+            ki.m_rr = p.c_rr * ki.fz * p.r * (ki.omega * p.r / p.v_eps).tanh();
+        }
+        k
     }
 
     fn aero(&self, vx: f64) -> f64 {
@@ -464,17 +475,17 @@ impl Element for Chassis {
         let mut f_x = -p.m * G * sin_g - self.aero(vx);
         let mut f_z = -p.m * G * cos_g;
         let (mut m_th, mut m_ph) = (0.0, 0.0);
-        for i in 0..4 {
-            let k = self.corner(i, &body, c.u, x, cos_g);
+        let corners = self.corners(&body, c.u, x, cos_g);
+        // the relaxation length only here: the power and the outputs do not need it
+        let sigma: [f64; 4] = std::array::from_fn(|i| p.tyres[i].relaxation(corners[i].fz));
+        for (i, k) in corners.iter().enumerate() {
             let (xi, yi) = self.xy[i];
             f_z += k.fs;
             m_th += xi * k.fs - (p.h - p.r) * k.fh;
             m_ph += yi * k.fs;
             f_x -= k.fh;
             dx[SHUB + i] = k.vrel;
-            // the relaxation length only here: the power and the outputs do not need it
-            let sigma = p.tyres[i].relaxation(k.fz);
-            dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / sigma;
+            dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / sigma[i];
             self.rows[HUB0 + i].add_force(k.fh + k.fx - p.m_u * G * sin_g, f);
             self.rows[WHEEL0 + i].add_force(-k.fx * p.r - k.m_rr, f);
         }
@@ -512,8 +523,7 @@ impl Element for Chassis {
         let [vx, vz, _, _] = body;
         let mut source = -p.m * G * (sin_g * vx + cos_g * vz);
         let mut dissipated = self.aero(vx) * vx;
-        for i in 0..4 {
-            let k = self.corner(i, &body, c.u, x, cos_g);
+        for (i, k) in self.corners(&body, c.u, x, cos_g).iter().enumerate() {
             let d = if i < 2 { p.d_front } else { p.d_rear };
             source -= p.m_u * G * sin_g * k.vh;
             // the tyre's power -F_x V_sx includes the carcass's stored energy (relaxation)
@@ -539,7 +549,7 @@ impl Element for Chassis {
             5 => x[SZ],
             6 => x[SPH],
             7..=10 => fz(q - 7),
-            11..=14 => self.corner(q - 11, &body, c.u, x, cos_g).fx,
+            11..=14 => self.corners(&body, c.u, x, cos_g)[q - 11].fx,
             15..=18 => x[SKAPPA + q - 15],
             19 => fz(0) + fz(1),
             20 => fz(2) + fz(3),

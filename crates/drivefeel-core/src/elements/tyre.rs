@@ -174,24 +174,7 @@ impl Tyre {
 
     /// Longitudinal force `F_x` (N) at slip `kappa` and load `fz` (N); 0 for `fz <= 0`.
     pub fn fx(&self, kappa: f64, fz: f64) -> f64 {
-        if fz <= 0.0 {
-            return 0.0;
-        }
-        let dfz = self.dfz(fz);
-        let c = self.pcx1;
-        let d = self.mu(dfz) * fz;
-        let b = self.k_per_fz(dfz) * fz / (c * d);
-        let k = kappa + self.phx1 + self.phx2 * dfz;
-        let sgn = if k > 0.0 {
-            1.0
-        } else if k < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
-        let e = (self.e0(dfz) * (1.0 - self.pex4 * sgn)).min(1.0);
-        let bk = b * k;
-        d * (c * (bk - e * (bk - bk.atan())).atan()).sin() + fz * (self.pvx1 + self.pvx2 * dfz)
+        fx_many([self], [kappa], [fz])[0]
     }
 
     /// Slip stiffness `K = dF_x/dkappa` at `k = 0` (N per unit slip).
@@ -240,6 +223,49 @@ impl Tyre {
         }
         s
     }
+}
+
+/// `F_x` of `N` tyres at once (`Tyre::fx` is the case `N = 1`): for each tyre the same
+/// arithmetic as the formula above, but arranged phase by phase (the coefficients of every
+/// tyre, then every first `atan`, every second `atan`, every `sin`). Each tyre's force is a
+/// chain of three dependent libm calls; written one tyre after the other, the chains run one
+/// after the other too, while side by side the CPU overlaps the independent calls (the chassis
+/// evaluates its four corners this way).
+pub fn fx_many<const N: usize>(tyres: [&Tyre; N], kappa: [f64; N], fz: [f64; N]) -> [f64; N] {
+    let mut c = [0.0; N];
+    let mut d = [0.0; N];
+    let mut e = [0.0; N];
+    let mut bk = [0.0; N];
+    let mut sv = [0.0; N];
+    for i in 0..N {
+        let (t, fz) = (tyres[i], fz[i]);
+        let dfz = t.dfz(fz);
+        c[i] = t.pcx1;
+        d[i] = t.mu(dfz) * fz;
+        let b = t.k_per_fz(dfz) * fz / (c[i] * d[i]);
+        let k = kappa[i] + t.phx1 + t.phx2 * dfz;
+        let sgn = if k > 0.0 {
+            1.0
+        } else if k < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        e[i] = (t.e0(dfz) * (1.0 - t.pex4 * sgn)).min(1.0);
+        bk[i] = b * k;
+        sv[i] = fz * (t.pvx1 + t.pvx2 * dfz);
+    }
+    let a1: [f64; N] = std::array::from_fn(|i| bk[i].atan());
+    let a2: [f64; N] = std::array::from_fn(|i| (bk[i] - e[i] * (bk[i] - a1[i])).atan());
+    let s: [f64; N] = std::array::from_fn(|i| (c[i] * a2[i]).sin());
+    // no load, no force (the lane's coefficients above are then meaningless, e.g. 0/0)
+    std::array::from_fn(|i| {
+        if fz[i] <= 0.0 {
+            0.0
+        } else {
+            d[i] * s[i] + sv[i]
+        }
+    })
 }
 
 /// Read a tyre table on top of `base` (defaults or the shared `tyre` table) and check it.
@@ -319,4 +345,36 @@ pub fn check(item: &Item, t: &Tyre) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn many_tyres_at_once_are_each_tyre_alone() {
+        // the lanes must not mix: two tyres, four loads (one wheel lifted) and slips of both
+        // signs; to the bit, since the arithmetic per tyre is the same
+        let a = Tyre::default();
+        let b = Tyre {
+            pcx1: 1.5,
+            pdx2: -0.1,
+            pex4: 0.2,
+            phx1: 0.002,
+            ..a
+        };
+        let tyres = [&a, &b, &a, &b];
+        let kappa = [0.05, -0.08, 0.01, 0.3];
+        let fz = [4000.0, 5200.0, -10.0, 2500.0];
+        let many = fx_many(tyres, kappa, fz);
+        for i in 0..4 {
+            assert_eq!(
+                many[i].to_bits(),
+                tyres[i].fx(kappa[i], fz[i]).to_bits(),
+                "{i}"
+            );
+        }
+        assert_eq!(many[2], 0.0);
+        assert!(many[0] > 0.0 && many[1] < 0.0 && many[3] > 0.0, "{many:?}");
+    }
 }
