@@ -23,12 +23,11 @@ pub struct Lu {
     ku: usize,
     /// Banded: dgbtrf layout, column-major with leading dimension `2 kl + ku + 1`, where the
     /// first `kl` rows of each column hold the fill-in created by row interchanges.
-    /// Dense: row-major `n x n`. Overwritten by the L and U factors, with the reciprocals of
-    /// U's diagonal in place of the diagonal (both paths).
+    /// Dense: column-major `n x n` (dgetrf), so that the pivot search, the elimination and both
+    /// substitutions run down contiguous columns (`axpy`, independent lanes). Overwritten by
+    /// the L and U factors, with the reciprocals of U's diagonal in place of the diagonal (both
+    /// paths).
     store: Vec<f64>,
-    /// Dense: the factors again, column-major, so that both substitutions run down contiguous
-    /// columns (`axpy`, independent lanes) instead of along rows (`dot`, one chain of sums).
-    cols: Vec<f64>,
     /// At elimination step `k`, row `k` was interchanged with row `ipiv[k] >= k`.
     ipiv: Vec<usize>,
     /// Right-hand side in permuted order during `solve`.
@@ -42,7 +41,8 @@ impl Lu {
     ///
     /// Until `analyse` is called the matrix is treated as dense with the identity ordering.
     pub fn new(n: usize) -> Lu {
-        let full = (0..n * n).map(|k| (k, k)).collect();
+        // row-major entry k = (k / n, k % n) to its column-major slot
+        let full = (0..n * n).map(|k| (k, (k % n) * n + k / n)).collect();
         let width = n.saturating_sub(1);
         Lu {
             n,
@@ -52,7 +52,6 @@ impl Lu {
             kl: width,
             ku: width,
             store: vec![0.0; n * n],
-            cols: vec![0.0; n * n],
             ipiv: vec![0; n],
             work: vec![0.0; n],
             factored: false,
@@ -79,11 +78,6 @@ impl Lu {
             n * n
         };
         self.store = vec![0.0; len];
-        self.cols = if self.banded {
-            Vec::new()
-        } else {
-            vec![0.0; n * n]
-        };
         self.gather.clear();
         for (src, _) in pattern
             .iter()
@@ -112,11 +106,7 @@ impl Lu {
         let result = if self.banded {
             band_factor(n, self.kl, self.ku, &mut self.store, &mut self.ipiv)
         } else {
-            let r = dense_factor(n, &mut self.store, &mut self.ipiv);
-            if r.is_ok() {
-                transpose(n, &self.store, &mut self.cols);
-            }
-            r
+            dense_factor(n, &mut self.store, &mut self.ipiv)
         };
         self.factored = result.is_ok();
         result
@@ -142,7 +132,7 @@ impl Lu {
                 &mut self.work,
             );
         } else {
-            dense_solve(self.n, &self.cols, &self.ipiv, &mut self.work);
+            dense_solve(self.n, &self.store, &self.ipiv, &mut self.work);
         }
         for (&w, &p) in self.work.iter().zip(&self.perm) {
             b[p] = w;
@@ -165,7 +155,7 @@ impl Lu {
         if self.banded {
             band_index(band_ld(self.kl, self.ku), self.kl + self.ku, r, c)
         } else {
-            r * self.n + c
+            c * self.n + r
         }
     }
 }
@@ -435,59 +425,56 @@ fn band_solve(n: usize, kl: usize, ku: usize, ab: &[f64], ipiv: &[usize], b: &mu
 }
 
 // ---------------------------------------------------------------------------------------------
-// Dense LU with partial pivoting, right-looking, row-major so the update runs along rows.
+// Dense LU with partial pivoting, right-looking, column-major (LAPACK dgetf2's order: at step
+// k the pivot column scaled to the multipliers, then the rank-one update column by column).
 // Source: Golub & Van Loan, Matrix Computations, section 3.4 (Gaussian elimination with
 // partial pivoting); interchanges of whole rows as in LAPACK dgetf2 / dgetrs.
+// Column-major because the solves want the factors by columns: the row-major version had to
+// transpose them after every factorization, a sixth of its time. Every entry sees the same
+// operations in the same order as in the row-major version, `a_ij - l_ik u_kj` for k = 0, 1,
+// ..., so the factors are the same to the bit, but for the sign of a zero (a column with
+// `u_kj = 0` is skipped where the row-major version skipped a row with `l_ik = 0`).
 // The substitutions take four columns per pass over the right-hand side (register blocking:
 // the Newton matrices here are small, 20-40, and a pass per column costs about as much as its
 // arithmetic; 12 % less time per solve at n = 23). Every entry still sees the same operations
 // in the same order as column by column, so the results are the same to the bit, but for the
 // sign of a zero: a zero `b_k` is no longer skipped, and adds -0 c. (Factors hold no inf or
-// NaN after a successful `factor` of a finite matrix, so 0 c is a zero.) (Four rows
-// per pass in the factorization's update gained nothing: its time is in the pivot search, the
-// scatter and the loop control, not in the update.)
+// NaN after a successful `factor` of a finite matrix, so 0 c is a zero.)
 // ---------------------------------------------------------------------------------------------
 
 fn dense_factor(n: usize, a: &mut [f64], ipiv: &mut [usize]) -> Result<(), usize> {
     for k in 0..n {
-        let p = k + argmax_abs((k..n).map(|i| a[i * n + k]));
+        let p = k + argmax_abs(a[k * n + k..(k + 1) * n].iter().copied());
         ipiv[k] = p;
-        if a[p * n + k] == 0.0 {
+        if a[k * n + p] == 0.0 {
             return Err(k);
         }
         if p != k {
-            let (upper, lower) = a.split_at_mut(p * n);
-            upper[k * n..(k + 1) * n].swap_with_slice(&mut lower[..n]);
-        }
-        let (upper, lower) = a.split_at_mut((k + 1) * n);
-        let pivot_row = &upper[k * n..];
-        let recip = 1.0 / pivot_row[k];
-        for row in lower.chunks_exact_mut(n) {
-            let l = row[k] * recip;
-            row[k] = l;
-            if l != 0.0 {
-                axpy(&mut row[k + 1..], -l, &pivot_row[k + 1..]);
+            for col in a.chunks_exact_mut(n) {
+                col.swap(k, p);
             }
         }
+        let (left, right) = a.split_at_mut((k + 1) * n);
+        let pivot_col = &mut left[k * n..];
+        let recip = 1.0 / pivot_col[k];
+        for l in &mut pivot_col[k + 1..] {
+            *l *= recip;
+        }
         // the solves multiply by the reciprocal: a division is on their critical path
-        upper[k * n + k] = recip;
+        pivot_col[k] = recip;
+        let multipliers = &pivot_col[k + 1..];
+        for col in right.chunks_exact_mut(n) {
+            let u = col[k];
+            if u != 0.0 {
+                axpy(&mut col[k + 1..], -u, multipliers);
+            }
+        }
     }
     Ok(())
 }
 
-/// `a` row-major into `t` column-major.
-fn transpose(n: usize, a: &[f64], t: &mut [f64]) {
-    if n == 0 {
-        return;
-    }
-    for (r, row) in a.chunks_exact(n).enumerate() {
-        for (c, &v) in row.iter().enumerate() {
-            t[c * n + r] = v;
-        }
-    }
-}
-
-/// dgetrs with the factors by columns (`cols[k n + i]` = entry (i, k)): the interchanges, then
+/// dgetrs with the factors by columns (`cols[k n + i]` = entry (i, k), as `dense_factor` leaves
+/// them): the interchanges, then
 /// `L` (unit diagonal) and `U` column by column, four columns per pass below (above) the
 /// block of four.
 fn dense_solve(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
@@ -739,6 +726,64 @@ mod tests {
         }
     }
 
+    /// The elimination by rows, as `dense_factor` did before it went column-major (row-major
+    /// `a`, the same interchanges and the skip of a row with a zero multiplier).
+    fn factor_by_rows(n: usize, a: &mut [f64], ipiv: &mut [usize]) {
+        for k in 0..n {
+            let p = k + argmax_abs((k..n).map(|i| a[i * n + k]));
+            ipiv[k] = p;
+            if p != k {
+                let (upper, lower) = a.split_at_mut(p * n);
+                upper[k * n..(k + 1) * n].swap_with_slice(&mut lower[..n]);
+            }
+            let (upper, lower) = a.split_at_mut((k + 1) * n);
+            let pivot_row = &upper[k * n..];
+            let recip = 1.0 / pivot_row[k];
+            for row in lower.chunks_exact_mut(n) {
+                let l = row[k] * recip;
+                row[k] = l;
+                if l != 0.0 {
+                    axpy(&mut row[k + 1..], -l, &pivot_row[k + 1..]);
+                }
+            }
+            upper[k * n + k] = recip;
+        }
+    }
+
+    #[test]
+    fn column_major_factors_are_the_row_major_ones_to_the_bit() {
+        // dense and sparse (zero multipliers and zero u_kj, skipped differently), with pivoting
+        let mut rng = Rng(11);
+        for n in [1, 2, 5, 13, 23, 40] {
+            for sparse in [false, true] {
+                let mut a = random_dense(n, &mut rng);
+                if sparse {
+                    for (k, x) in a.iter_mut().enumerate() {
+                        if k % (n + 1) != 0 && rng.below(3) != 0 {
+                            *x = 0.0;
+                        }
+                    }
+                }
+                let (mut rows, mut ipiv_r) = (a.clone(), vec![0; n]);
+                factor_by_rows(n, &mut rows, &mut ipiv_r);
+                let mut cols = vec![0.0; n * n];
+                for (k, x) in cols.iter_mut().enumerate() {
+                    *x = a[(k % n) * n + k / n];
+                }
+                let mut ipiv_c = vec![0; n];
+                dense_factor(n, &mut cols, &mut ipiv_c).unwrap();
+                assert_eq!(ipiv_r, ipiv_c, "n = {n}");
+                for i in 0..n {
+                    for j in 0..n {
+                        let (x, y) = (rows[i * n + j], cols[j * n + i]);
+                        let same = x.to_bits() == y.to_bits() || (x == 0.0 && y == 0.0);
+                        assert!(same, "n = {n}, ({i}, {j}): {x:e} vs {y:e}");
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn blocked_substitution_is_column_by_column_to_the_bit() {
         // every remainder of the blocks of four, above and below
@@ -760,9 +805,9 @@ mod tests {
                 }
             }
             let mut blocked = b0.clone();
-            dense_solve(n, &lu.cols, &lu.ipiv, &mut blocked);
+            dense_solve(n, &lu.store, &lu.ipiv, &mut blocked);
             let mut plain = b0;
-            solve_by_columns(n, &lu.cols, &lu.ipiv, &mut plain);
+            solve_by_columns(n, &lu.store, &lu.ipiv, &mut plain);
             for (x, y) in blocked.iter().zip(&plain) {
                 let same = x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0);
                 assert!(same, "n = {n}: {x:e} vs {y:e}");
