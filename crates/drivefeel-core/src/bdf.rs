@@ -69,7 +69,6 @@ pub struct Bdf<'a> {
     jac: JacFn<'a>,
     roots: Rhs<'a>,
     pattern: PatternFn<'a>,
-    n: usize,
     rtol: f64,
     atol: f64,
     /// Convergence-rate estimate `eta = r / (1 - r)` of the Newton iteration, carried across
@@ -163,7 +162,6 @@ impl<'a> Bdf<'a> {
             jac,
             roots,
             pattern,
-            n,
             rtol,
             atol,
             eta: ETA_NEW_JAC,
@@ -300,8 +298,14 @@ impl<'a> Bdf<'a> {
             if !self.f.iter().all(|x| x.is_finite()) {
                 return (false, k + 1);
             }
-            for i in 0..self.n {
-                self.dy[i] = c * self.f[i] - self.psi[i] - self.corr[i];
+            for (((dy, f), psi), corr) in self
+                .dy
+                .iter_mut()
+                .zip(&self.f)
+                .zip(&self.psi)
+                .zip(&self.corr)
+            {
+                *dy = c * f - psi - corr;
             }
             self.newton.solve(&mut self.dy);
             let dy_norm = norm(&self.dy, &self.wt);
@@ -313,9 +317,9 @@ impl<'a> Bdf<'a> {
                 }
                 self.eta = r / (1.0 - r);
             }
-            for i in 0..self.n {
-                self.ynew[i] += self.dy[i];
-                self.corr[i] += self.dy[i];
+            for ((y, corr), dy) in self.ynew.iter_mut().zip(self.corr.iter_mut()).zip(&self.dy) {
+                *y += dy;
+                *corr += dy;
             }
             if dy_norm == 0.0 || self.eta * dy_norm < NEWTON_TOL {
                 return (true, k + 1);
@@ -446,9 +450,10 @@ impl<'a> Bdf<'a> {
         self.t = t_new;
         self.y.copy_from_slice(&self.ynew);
         // D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with corr = D^{k+1} y_n
-        for i in 0..self.n {
-            self.d[k + 2][i] = self.corr[i] - self.d[k + 1][i];
-            self.d[k + 1][i] = self.corr[i];
+        let (lo, hi) = self.d.split_at_mut(k + 2);
+        for ((d2, d1), corr) in hi[0].iter_mut().zip(lo[k + 1].iter_mut()).zip(&self.corr) {
+            *d2 = corr - *d1;
+            *d1 = *corr;
         }
         for j in (0..=k).rev() {
             let (lo, hi) = self.d.split_at_mut(j + 1);

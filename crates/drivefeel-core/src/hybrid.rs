@@ -218,7 +218,9 @@ impl System {
             elem_root_off.push(roff);
             roff += e.n_roots();
         }
-        // one past the last element: element e's roots are elem_root_off[e]..[e + 1]
+        // one past the last element: element e's states are elem_off[e]..[e + 1] (no virtual
+        // call per element and evaluation), its roots elem_root_off[e]..[e + 1]
+        elem_off.push(off);
         elem_root_off.push(roff);
         let root_elems = (0..p.elements.len())
             .filter(|&e| p.elements[e].n_roots() > 0)
@@ -341,8 +343,7 @@ impl System {
         let mut y = vec![0.0; self.n_y];
         y[..self.n_u].copy_from_slice(u0);
         for (e, el) in self.elements.iter().enumerate() {
-            let o = self.elem_off[e];
-            el.init_states_at(u0, &mut y[o..o + el.n_states()]);
+            el.init_states_at(u0, &mut y[self.elem_states(e)]);
         }
         for fr in &self.frictions {
             let o = fr.state_off;
@@ -390,8 +391,7 @@ impl System {
                 sig: &ws.sig,
             };
             for (e, el) in self.elements.iter().enumerate() {
-                let o = self.elem_off[e];
-                let p = el.power(&ctx, &y[o..o + el.n_states()]);
+                let p = el.power(&ctx, &y[self.elem_states(e)]);
                 diss += p.dissipated;
                 src += p.source;
                 src_abs += p.source.abs();
@@ -423,10 +423,7 @@ impl System {
         self.elements
             .iter()
             .enumerate()
-            .map(|(e, el)| {
-                let o = self.elem_off[e];
-                el.stored_energy(&y[o..o + el.n_states()])
-            })
+            .map(|(e, el)| el.stored_energy(&y[self.elem_states(e)]))
             .sum()
     }
 
@@ -455,9 +452,8 @@ impl System {
             sig: &ws.sig,
         };
         for (e, el) in self.elements.iter().enumerate() {
-            let o = self.elem_off[e];
-            let k = el.n_states();
-            el.eval(&ctx, &y[o..o + k], &mut dy[o..o + k], &mut ws.f);
+            let r = self.elem_states(e);
+            el.eval(&ctx, &y[r.clone()], &mut dy[r], &mut ws.f);
         }
         for fr in &self.frictions {
             let xs = fr.xs(y);
@@ -909,7 +905,13 @@ impl System {
     /// One past the last state of element `e`.
     #[inline]
     fn elem_off_end(&self, e: usize) -> usize {
-        self.elem_off[e] + self.elements[e].n_states()
+        self.elem_off[e + 1]
+    }
+
+    /// The states of element `e` in `y`.
+    #[inline]
+    fn elem_states(&self, e: usize) -> std::ops::Range<usize> {
+        self.elem_off[e]..self.elem_off[e + 1]
     }
 
     /// Which element owns root `idx` (for messages).
@@ -1407,9 +1409,7 @@ impl System {
         for (_, src) in &self.outputs {
             let v = match *src {
                 OutputSrc::Element(e, q) => {
-                    let o = self.elem_off[e];
-                    let el = &self.elements[e];
-                    el.output(q, &ctx, &y[o..o + el.n_states()])
+                    self.elements[e].output(q, &ctx, &y[self.elem_states(e)])
                 }
                 OutputSrc::Friction(i, q) => {
                     let fr = &self.frictions[i];
