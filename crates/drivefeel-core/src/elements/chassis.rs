@@ -382,6 +382,9 @@ impl Chassis {
 
     /// Suspension force `F_s,i = F_s0,i - c z_i - d z_i'` of corner i with its lift rate, and
     /// the normal load `F_z,i = F_s,i + m_u g cos(gamma)` before the clamp at 0.
+    // inlined: returned through memory, its three values cost a store-forwarding stall (a
+    // 16-byte load of two 8-byte stores), a third of `corners`' time
+    #[inline(always)]
     fn load(&self, i: usize, body: &[f64; 4], x: &[f64], cos_g: f64) -> (f64, f64, f64) {
         let p = &self.p;
         let [_, vz, wth, wph] = *body;
