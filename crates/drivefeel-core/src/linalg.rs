@@ -484,15 +484,18 @@ fn dense_solve(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
     let col = |k: usize| &cols[k * n..(k + 1) * n];
     let mut k = 0;
     while k + 4 <= n {
-        // the unit lower triangle of the block, then its four columns below it at once
+        // the unit lower triangle of the block, then its four columns below it at once; the
+        // block's values are kept as they become final (read back from `b`, two 8-byte stores
+        // would be loaded as one 16-byte pair: a store-forwarding stall)
+        let mut x = [0.0; 4];
         for kk in k..k + 3 {
             let bk = b[kk];
+            x[kk - k] = bk;
             axpy(&mut b[kk + 1..k + 4], -bk, &col(kk)[kk + 1..k + 4]);
         }
-        let (head, tail) = b.split_at_mut(k + 4);
-        let x = [head[k], head[k + 1], head[k + 2], head[k + 3]];
+        x[3] = b[k + 3];
         let c = [col(k), col(k + 1), col(k + 2), col(k + 3)].map(|c| &c[k + 4..]);
-        sub4(tail, x, c);
+        sub4(&mut b[k + 4..], x, c);
         k += 4;
     }
     for k in k..n {
@@ -502,16 +505,17 @@ fn dense_solve(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
     let mut k = n;
     while k >= 4 {
         // columns k-1 down to k-4: the block's upper triangle, then the four above it at once
-        for kk in (k - 4..k).rev() {
+        // (the block's values kept as above)
+        let top = k - 4;
+        let mut x = [0.0; 4];
+        for (m, kk) in (top..k).rev().enumerate() {
             b[kk] *= col(kk)[kk]; // the reciprocal of U's diagonal
             let bk = b[kk];
-            axpy(&mut b[k - 4..kk], -bk, &col(kk)[k - 4..kk]);
+            x[m] = bk;
+            axpy(&mut b[top..kk], -bk, &col(kk)[top..kk]);
         }
-        let top = k - 4;
-        let (head, block) = b.split_at_mut(top);
-        let x = [block[3], block[2], block[1], block[0]];
         let c = [col(k - 1), col(k - 2), col(k - 3), col(k - 4)].map(|c| &c[..top]);
-        sub4(head, x, c);
+        sub4(&mut b[..top], x, c);
         k -= 4;
     }
     for kk in (0..k).rev() {
