@@ -539,23 +539,33 @@ impl Element for Chassis {
         &QUANTITIES
     }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        let (_, cos_g) = self.grade(c.sig);
-        let body = self.body_rates(c.u);
-        let fz = |i: usize| self.load(i, &body, x, cos_g).2.max(0.0);
-        let v = body[0];
+        // the body rates and the grade only for the quantities that need them (an output row
+        // asks for each quantity separately)
+        let loads = || (self.body_rates(c.u), self.grade(c.sig).1);
+        let fz = |i: usize| {
+            let (body, cos_g) = loads();
+            self.load(i, &body, x, cos_g).2.max(0.0)
+        };
         match q {
-            0 => v,
-            1 => v * 3.6,
+            0 => self.rows[BODY].dot(c.u),
+            1 => self.rows[BODY].dot(c.u) * 3.6,
             2 => x[SX],
             3 => self.rows[BODY].dot(c.ud),
             4 => x[STH],
             5 => x[SZ],
             6 => x[SPH],
             7..=10 => fz(q - 7),
-            11..=14 => self.corners(&body, c.u, x, cos_g)[q - 11].fx,
+            11..=14 => {
+                let (body, cos_g) = loads();
+                self.corners(&body, c.u, x, cos_g)[q - 11].fx
+            }
             15..=18 => x[SKAPPA + q - 15],
-            19 => fz(0) + fz(1),
-            20 => fz(2) + fz(3),
+            19 | 20 => {
+                let (body, cos_g) = loads();
+                let fz = |i: usize| self.load(i, &body, x, cos_g).2.max(0.0);
+                let i = 2 * (q - 19);
+                fz(i) + fz(i + 1)
+            }
             _ => self.rows[WHEEL0 + q - 21].dot(c.u),
         }
     }
