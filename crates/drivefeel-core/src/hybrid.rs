@@ -72,6 +72,8 @@ struct Workspace {
     base: Vec<f64>,
     base_t: f64,
     has_base: bool,
+    /// Passed to the elements as `Ctx::derivs` by `forces` (see `eval_forces_only`).
+    derivs: bool,
     /// The cached base is the full rhs (lossy gears sliding), not the forces.
     base_full: bool,
     rhs_count: usize,
@@ -297,6 +299,7 @@ impl System {
                 base: vec![0.0; off],
                 base_t: 0.0,
                 has_base: false,
+                derivs: true,
                 base_full: false,
                 rhs_count: 0,
                 sig_at: (f64::NAN, f64::NAN),
@@ -375,7 +378,7 @@ impl System {
         if self.energy_audit && self.gears_sliding() {
             ws.has_base = false;
             let mut dy = std::mem::take(&mut ws.dy);
-            self.eval(t, y, &mut dy, ws);
+            self.eval_forces_only(t, y, &mut dy, ws);
             ws.dy = dy;
             for (j, g) in self.gears.iter().enumerate() {
                 if matches!(g.mode, Mode::Forward | Mode::Backward) {
@@ -389,6 +392,7 @@ impl System {
                 u,
                 ud: &[],
                 sig: &ws.sig,
+                derivs: true,
             };
             for (e, el) in self.elements.iter().enumerate() {
                 let p = el.power(&ctx, &y[self.elem_states(e)]);
@@ -450,6 +454,7 @@ impl System {
             u,
             ud: &[],
             sig: &ws.sig,
+            derivs: ws.derivs,
         };
         for (e, el) in self.elements.iter().enumerate() {
             let r = self.elem_states(e);
@@ -462,7 +467,7 @@ impl System {
                 let tau = fr.sliding_torque(v, &ws.sig, xs);
                 fr.g.add_force(-tau, &mut ws.f);
             }
-            if !xs.is_empty() {
+            if !xs.is_empty() && ws.derivs {
                 let o = fr.state_off;
                 fr.state_derivs(&ws.sig, xs, &mut dy[o..o + xs.len()]);
             }
@@ -515,6 +520,14 @@ impl System {
                 ws.loss[j] = ws.lam_act[k];
             }
         }
+    }
+
+    /// `eval` for readers of the forces only (the accelerations `u'` and the multipliers):
+    /// the element states' derivatives in `dy` are left as they were.
+    fn eval_forces_only(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
+        ws.derivs = false;
+        self.eval(t, y, dy, ws);
+        ws.derivs = true;
     }
 
     /// Split the torque of two elements that lock one motion. With the redundant row `r`
@@ -868,7 +881,7 @@ impl System {
         // the roots need the velocities, states and signals only
         if !self.active.is_empty() {
             let mut dy = std::mem::take(&mut ws.dy);
-            self.eval(t, y, &mut dy, ws);
+            self.eval_forces_only(t, y, &mut dy, ws);
             ws.dy = dy;
         } else {
             ws.signals(&self.signals, t, self.t_seg);
@@ -879,6 +892,7 @@ impl System {
             u,
             ud: &[],
             sig: &ws.sig,
+            derivs: true,
         };
         for &e in &self.root_elems {
             let el = &self.elements[e];
@@ -1312,6 +1326,7 @@ impl System {
             u: &y[..n],
             ud: &[],
             sig: &sig,
+            derivs: true,
         };
         for (e, el) in self.elements.iter_mut().enumerate() {
             let o = self.elem_off[e];
@@ -1393,7 +1408,7 @@ impl System {
         ws.has_base = false;
         let mut dy = std::mem::take(&mut ws.dy);
         if self.outputs_need_rhs {
-            self.eval(t, y, &mut dy, ws);
+            self.eval_forces_only(t, y, &mut dy, ws);
         } else {
             // accelerations are not asked for: zeros keep a stale value out of any output
             ws.signals(&self.signals, t, self.t_seg);
@@ -1405,6 +1420,7 @@ impl System {
             u: &y[..n],
             ud: &dy[..n],
             sig: &ws.sig,
+            derivs: true,
         };
         for (_, src) in &self.outputs {
             let v = match *src {

@@ -479,8 +479,14 @@ impl Element for Chassis {
         let mut f_z = -p.m * G * cos_g;
         let (mut m_th, mut m_ph) = (0.0, 0.0);
         let corners = self.corners(&body, c.u, x, cos_g);
-        // the relaxation length only here: the power and the outputs do not need it
-        let sigma: [f64; 4] = std::array::from_fn(|i| p.tyres[i].relaxation(corners[i].fz));
+        // the relaxation length only for the slip equations: the power and the outputs do
+        // not need it
+        if c.derivs {
+            for (i, k) in corners.iter().enumerate() {
+                let sigma = p.tyres[i].relaxation(k.fz);
+                dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / sigma;
+            }
+        }
         for (i, k) in corners.iter().enumerate() {
             let (xi, yi) = self.xy[i];
             f_z += k.fs;
@@ -488,7 +494,6 @@ impl Element for Chassis {
             m_ph += yi * k.fs;
             f_x -= k.fh;
             dx[SHUB + i] = k.vrel;
-            dx[SKAPPA + i] = (-k.vsx - k.vh.abs() * x[SKAPPA + i]) / sigma[i];
             self.rows[HUB0 + i].add_force(k.fh + k.fx - p.m_u * G * sin_g, f);
             self.rows[WHEEL0 + i].add_force(-k.fx * p.r - k.m_rr, f);
         }

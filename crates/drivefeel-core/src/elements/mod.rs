@@ -37,6 +37,10 @@ pub struct Ctx<'a> {
     pub ud: &'a [f64],
     /// Signal values.
     pub sig: &'a [f64],
+    /// Whether `eval` must write the element states' derivatives `dx`. False where only the
+    /// forces are read (output rows, root functions: accelerations and stuck torques), so an
+    /// element may skip costly state equations there (a tyre's relaxation length).
+    pub derivs: bool,
 }
 
 /// Power flows of an element at one instant (W).
