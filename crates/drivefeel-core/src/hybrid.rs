@@ -443,7 +443,8 @@ impl System {
 
     /// The in-mode right-hand side. Fills `ws.sig`, `ws.lam` as by-products.
     /// Generalized forces `f` into `ws.f` and the derivatives of the element states into
-    /// `dy[n_u..]`: everything of the rhs but the mode's projection `u' = A f`.
+    /// `dy[n_u..]` (unless `ws.derivs` is false, see `eval_forces_only`): everything of the rhs
+    /// but the mode's projection `u' = A f`.
     fn forces(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
         let n = self.n_u;
         ws.signals(&self.signals, t, self.t_seg);
@@ -523,7 +524,9 @@ impl System {
     }
 
     /// `eval` for readers of the forces only (the accelerations `u'` and the multipliers):
-    /// the element states' derivatives in `dy` are left as they were.
+    /// `Ctx::derivs` is false, so the element states' derivatives in `dy[n_u..]` are not
+    /// valid afterwards (an element may skip them, as the tyres' slip equations and the wet
+    /// clutch's film do).
     fn eval_forces_only(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
         ws.derivs = false;
         self.eval(t, y, dy, ws);
@@ -877,7 +880,7 @@ impl System {
             r[0] = 1.0;
             return;
         }
-        // the multipliers (stuck torques, gear mesh torques) need the whole rhs; otherwise
+        // the multipliers (stuck torques, gear mesh torques) need all the forces; otherwise
         // the roots need the velocities, states and signals only
         if !self.active.is_empty() {
             let mut dy = std::mem::take(&mut ws.dy);

@@ -152,9 +152,22 @@ mod tests {
             f64::NAN,
         ];
         xs.extend((0..200).map(|k| ((k * 37) % 101) as f64 * 0.09 - 0.5));
-        for x in xs {
-            let (i, j) = (t.segment(x), t.search(x));
+        for x in &xs {
+            let (i, j) = (t.segment(*x), t.search(*x));
             assert_eq!(i, j, "x = {x}");
+        }
+        // the shortest tables: one segment (both ends extrapolate from it) and two
+        for rows in [
+            vec![vec![1.0, 0.0], vec![2.0, 1.0]],
+            vec![vec![1.0, 0.0], vec![2.0, 1.0], vec![4.0, 0.0]],
+        ] {
+            let t = Table1D::new(&rows).unwrap();
+            for x in xs
+                .iter()
+                .chain(&[1.0, 2.0, 4.0, 1.5, 3.0, f64::INFINITY, f64::NEG_INFINITY])
+            {
+                assert_eq!(t.segment(*x), t.search(*x), "{} rows, x = {x}", rows.len());
+            }
         }
     }
 

@@ -561,8 +561,9 @@ impl Element for Chassis {
             6 => x[SPH],
             7..=10 => fz(q - 7),
             11..=14 => {
-                let (body, cos_g) = loads();
-                self.corners(&body, c.u, x, cos_g)[q - 11].fx
+                // the corner's load and tyre only (as `corners` computes them)
+                let i = q - 11;
+                self.p.tyres[i].fx(x[SKAPPA + i], fz(i))
             }
             15..=18 => x[SKAPPA + q - 15],
             19 | 20 => {

@@ -38,8 +38,9 @@ pub struct Ctx<'a> {
     /// Signal values.
     pub sig: &'a [f64],
     /// Whether `eval` must write the element states' derivatives `dx`. False where only the
-    /// forces are read (output rows, root functions: accelerations and stuck torques), so an
-    /// element may skip costly state equations there (a tyre's relaxation length).
+    /// forces are read (output rows, root functions, the energy audit with sliding lossy gears:
+    /// accelerations and stuck torques), so an element may skip costly state equations there
+    /// (a tyre's relaxation length).
     pub derivs: bool,
 }
 
@@ -67,7 +68,8 @@ pub trait Element: Send + Sync {
     fn init_states_at(&self, _u0: &[f64], x: &mut [f64]) {
         self.init_states(x)
     }
-    /// Add generalized forces to `f` and write the derivatives `dx` of the own states `x`.
+    /// Add generalized forces to `f` and write the derivatives `dx` of the own states `x`; `dx`
+    /// may be left unwritten when `c.derivs` is false.
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]);
     /// Root functions whose zero crossings are kinks of this element (state events).
     fn n_roots(&self) -> usize {

@@ -225,8 +225,8 @@ impl Tyre {
     }
 }
 
-/// `F_x` of `N` tyres at once (`Tyre::fx` is the case `N = 1`): for each tyre the same
-/// arithmetic as the formula above, but arranged phase by phase (the coefficients of every
+/// `F_x` of `N` tyres at once (`Tyre::fx` is the case `N = 1`): for each tyre the formula of
+/// the module documentation, arranged phase by phase (the coefficients of every
 /// tyre, then every first `atan`, every second `atan`, every `sin`). Each tyre's force is a
 /// chain of three dependent libm calls; written one tyre after the other, the chains run one
 /// after the other too, while side by side the CPU overlaps the independent calls (the chassis
@@ -350,6 +350,46 @@ pub fn check(item: &Item, t: &Tyre) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The force as `Tyre::fx` computed it before `fx_many`, one tyre and one expression.
+    fn fx_one_chain(t: &Tyre, kappa: f64, fz: f64) -> f64 {
+        if fz <= 0.0 {
+            return 0.0;
+        }
+        let dfz = t.dfz(fz);
+        let c = t.pcx1;
+        let d = t.mu(dfz) * fz;
+        let b = t.k_per_fz(dfz) * fz / (c * d);
+        let k = kappa + t.phx1 + t.phx2 * dfz;
+        let sgn = if k > 0.0 {
+            1.0
+        } else if k < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let e = (t.e0(dfz) * (1.0 - t.pex4 * sgn)).min(1.0);
+        let bk = b * k;
+        d * (c * (bk - e * (bk - bk.atan())).atan()).sin() + fz * (t.pvx1 + t.pvx2 * dfz)
+    }
+
+    #[test]
+    fn phase_by_phase_is_the_formula_in_one_chain_to_the_bit() {
+        // slips of both signs and 0, loads from lift-off to beyond the supported range
+        let t = Tyre::default();
+        for fz in [
+            -50.0, 0.0, 1.0, 800.0, 3929.0, 4200.0, 7000.0, 12000.0, 20000.0,
+        ] {
+            for kappa in [-1.0, -0.12, -0.01, -1e-6, 0.0, 1e-6, 0.004, 0.08, 0.3, 2.0] {
+                let (a, b) = (t.fx(kappa, fz), fx_one_chain(&t, kappa, fz));
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "kappa {kappa}, fz {fz}: {a} vs {b}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn many_tyres_at_once_are_each_tyre_alone() {
