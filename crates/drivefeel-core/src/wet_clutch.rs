@@ -237,17 +237,22 @@ pub fn phi_shear(hh: f64) -> f64 {
     phi_f + phi_fs
 }
 
-/// Greenwood-Williamson integrals `F_0, F_1/2, F_1, F_3/2` on a fine grid of `H`, built once by
+/// Greenwood-Williamson integrals `F_0, F_1/2, F_1, F_3/2` on a fine grid of `H`, each node by
 /// composite 8-point Gauss-Legendre quadrature of `F_n(H) = (2 pi)^-1/2 int_0^inf 2 u^(2n+1)
 /// exp(-(u^2 + H)^2 / 2) du` (`s = H + u^2` removes the `x^n` singularity, so the integrand is
 /// smooth). Between nodes `ln F_1` and `ln F_3/2` are cubic Hermite with the exact slopes
 /// from `F_n' = -n F_(n-1)`. Accuracy (tested): the quadrature to 1e-13 absolute, the
-/// interpolation to below 1e-9 relative on `-4 < H < 8`. Beyond `H_MAX` the integrals are below 1e-15 and taken
-/// as 0; below `H_MIN` (far outside a lining's range) they are extended linearly.
+/// interpolation to below 1e-9 relative on `-4 < H < 8`. Beyond `H_MAX` the integrals are
+/// below 1e-15 and taken as 0; below `H_MIN` (far outside a lining's range) they are extended
+/// linearly.
+///
+/// A node is computed at its first use: all 1201 of them took 11.6 ms, as long as a whole
+/// 10 s launch, and a run visits the few hundred its film passes through.
 pub struct Gw {
-    f: Vec<[f64; 4]>,
     /// Per node: `ln F_1`, `(ln F_1)'`, `ln F_3/2`, `(ln F_3/2)'`.
-    ln: Vec<[f64; 4]>,
+    ln: Vec<OnceLock<[f64; 4]>>,
+    /// `[F_0, F_1/2, F_1, F_3/2]` at `H_MIN`, for the extension below it.
+    f_min: [f64; 4],
 }
 
 pub const GW_H_MIN: f64 = -4.0;
@@ -268,12 +273,26 @@ const GL_W: [f64; 4] = [
 ];
 
 /// `[F_0, F_1/2, F_1, F_3/2](H)` by quadrature.
+///
+/// The panels run outward, and the sums stop at the first panel whose terms can no longer
+/// change them: where `u^2 + H > 0` the integrand's exponential falls with `u`, and once the
+/// largest term a panel can hold (the exponential at its left end, `u^3` at its right end,
+/// the largest weight) is below `2^-60` of every sum, this and every later term is less than
+/// half an ulp of the sum, so adding it would round back to the same sum. The result is thus
+/// the same to the bit as summing all 50 panels, at about half the cost.
 pub fn gw_quadrature(hh: f64) -> [f64; 4] {
     let u_max = (40.0 - hh).max(1.0).sqrt();
     let panels = 50;
     let w = u_max / panels as f64;
     let mut s = [0.0; 4];
     for k in 0..panels {
+        let (ul, ur) = (k as f64 * w, (k + 1) as f64 * w);
+        if k > 0 && ul * ul + hh > 0.0 {
+            let bound = 2.0 * ur * (-0.5 * (ul * ul + hh).powi(2)).exp() * ur.max(1.0).powi(3) * w;
+            if s.iter().all(|&x| bound < x * (-60.0_f64).exp2()) {
+                break;
+            }
+        }
         let mid = (k as f64 + 0.5) * w;
         for (x, gw) in GL_X.iter().zip(GL_W) {
             for u in [mid - 0.5 * w * x, mid + 0.5 * w * x] {
@@ -295,15 +314,20 @@ impl Gw {
         static T: OnceLock<Gw> = OnceLock::new();
         T.get_or_init(|| {
             let m = ((GW_H_MAX - GW_H_MIN) / GW_STEP).round() as usize;
-            let f: Vec<[f64; 4]> = (0..=m)
-                .map(|i| gw_quadrature(GW_H_MIN + i as f64 * GW_STEP))
-                .collect();
+            Gw {
+                ln: (0..=m).map(|_| OnceLock::new()).collect(),
+                f_min: gw_quadrature(GW_H_MIN),
+            }
+        })
+    }
+
+    /// Node `i` (at `H_MIN + i STEP`), computed on first use.
+    #[inline]
+    fn node(&self, i: usize) -> &[f64; 4] {
+        self.ln[i].get_or_init(|| {
+            let r = gw_quadrature(GW_H_MIN + i as f64 * GW_STEP);
             // (ln F_n)' = -n F_(n-1) / F_n
-            let ln = f
-                .iter()
-                .map(|r| [r[2].ln(), -r[0] / r[2], r[3].ln(), -1.5 * r[1] / r[3]])
-                .collect();
-            Gw { f, ln }
+            [r[2].ln(), -r[0] / r[2], r[3].ln(), -1.5 * r[1] / r[3]]
         })
     }
 
@@ -314,14 +338,14 @@ impl Gw {
             return (0.0, 0.0);
         }
         if hh <= GW_H_MIN {
-            let r = &self.f[0];
+            let r = &self.f_min;
             let d = hh - GW_H_MIN;
             return (r[2] - r[0] * d, r[3] - 1.5 * r[1] * d);
         }
         let x = (hh - GW_H_MIN) / GW_STEP;
-        let i = (x.floor() as usize).min(self.f.len() - 2);
+        let i = (x.floor() as usize).min(self.ln.len() - 2);
         let t = x - i as f64;
-        let (l, r) = (&self.ln[i], &self.ln[i + 1]);
+        let (l, r) = (self.node(i), self.node(i + 1));
         // cubic Hermite of ln F (smooth and slowly varying, so the error is relative)
         let herm = |y0: f64, y1: f64, d0: f64, d1: f64| {
             let (t2, t3) = (t * t, t * t * t);
@@ -460,6 +484,45 @@ mod tests {
             let f = gw_quadrature(hh);
             let phi = (-0.5 * hh * hh).exp() / s2pi;
             assert!((f[2] - (phi - hh * f[0])).abs() < 1e-13, "H = {hh}");
+        }
+    }
+
+    /// `gw_quadrature` over all its panels, as before its early stop.
+    fn gw_all_panels(hh: f64) -> [f64; 4] {
+        let u_max = (40.0 - hh).max(1.0).sqrt();
+        let panels = 50;
+        let w = u_max / panels as f64;
+        let mut s = [0.0; 4];
+        for k in 0..panels {
+            let mid = (k as f64 + 0.5) * w;
+            for (x, gw) in GL_X.iter().zip(GL_W) {
+                for u in [mid - 0.5 * w * x, mid + 0.5 * w * x] {
+                    let g = 2.0 * u * (-0.5 * (u * u + hh).powi(2)).exp() * gw * 0.5 * w;
+                    s[0] += g;
+                    s[1] += g * u;
+                    s[2] += g * u * u;
+                    s[3] += g * u * u * u;
+                }
+            }
+        }
+        let c = 1.0 / (2.0 * PI).sqrt();
+        s.map(|x| x * c)
+    }
+
+    #[test]
+    fn early_stop_of_the_quadrature_changes_no_bit() {
+        // every table node and points between them, and beyond both ends
+        let mut hh = -6.0;
+        while hh < 10.0 {
+            let (a, b) = (gw_quadrature(hh), gw_all_panels(hh));
+            for n in 0..4 {
+                assert_eq!(a[n].to_bits(), b[n].to_bits(), "H = {hh}, n = {n}");
+            }
+            hh += 0.00731;
+        }
+        for i in 0..=1200 {
+            let hh = GW_H_MIN + i as f64 * GW_STEP;
+            assert_eq!(gw_quadrature(hh), gw_all_panels(hh), "node {i}");
         }
     }
 
