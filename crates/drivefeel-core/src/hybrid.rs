@@ -726,11 +726,10 @@ impl System {
     fn structure(&self, deps: &[Vec<usize>]) -> Vec<Vec<usize>> {
         let ne = self.elements.len();
         let mut blocks: Vec<Block> = Vec::with_capacity(ne + self.frictions.len());
-        for (e, el) in self.elements.iter().enumerate() {
-            let o = self.elem_off[e];
+        for (e, deps) in deps.iter().enumerate().take(ne) {
             blocks.push(Block {
-                deps: &deps[e],
-                states: o..o + el.n_states(),
+                deps,
+                states: self.elem_states(e),
             });
         }
         for (i, fr) in self.frictions.iter().enumerate() {
@@ -899,9 +898,8 @@ impl System {
         };
         for &e in &self.root_elems {
             let el = &self.elements[e];
-            let (o, ro) = (self.elem_off[e], self.elem_root_off[e]);
-            let (o1, ro1) = (self.elem_off_end(e), self.elem_root_off[e + 1]);
-            el.roots(&ctx, &y[o..o1], &mut r[ro..ro1]);
+            let (ro, ro1) = (self.elem_root_off[e], self.elem_root_off[e + 1]);
+            el.roots(&ctx, &y[self.elem_states(e)], &mut r[ro..ro1]);
         }
         for (i, fr) in self.frictions.iter().enumerate() {
             let ro = self.fric_root_off + 3 * i;
@@ -917,12 +915,6 @@ impl System {
             let ro = self.gear_root_off + 3 * j;
             g.roots(g.g.dot(u), ws.tau_a[j], ws.loss[j], &mut r[ro..ro + 3]);
         }
-    }
-
-    /// One past the last state of element `e`.
-    #[inline]
-    fn elem_off_end(&self, e: usize) -> usize {
-        self.elem_off[e + 1]
     }
 
     /// The states of element `e` in `y`.
@@ -1332,9 +1324,12 @@ impl System {
             derivs: true,
         };
         for (e, el) in self.elements.iter_mut().enumerate() {
-            let o = self.elem_off[e];
-            let k = el.n_states();
-            el.event(&ctx, &y[o..o + k], &mut el_changes);
+            // the field, not `elem_states`: the elements are borrowed mutably
+            el.event(
+                &ctx,
+                &y[self.elem_off[e]..self.elem_off[e + 1]],
+                &mut el_changes,
+            );
         }
         let mut changes = Vec::new();
         for (i, fr) in self.frictions.iter().enumerate() {

@@ -474,9 +474,8 @@ fn dense_factor(n: usize, a: &mut [f64], ipiv: &mut [usize]) -> Result<(), usize
 }
 
 /// dgetrs with the factors by columns (`cols[k n + i]` = entry (i, k), as `dense_factor` leaves
-/// them): the interchanges, then
-/// `L` (unit diagonal) and `U` column by column, four columns per pass below (above) the
-/// block of four.
+/// them): the interchanges, then `L` (unit diagonal) and `U` column by column, four columns per
+/// pass below (above) the block of four.
 fn dense_solve(n: usize, cols: &[f64], ipiv: &[usize], b: &mut [f64]) {
     for (k, &p) in ipiv.iter().enumerate() {
         b.swap(k, p);

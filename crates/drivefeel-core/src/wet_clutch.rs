@@ -289,24 +289,32 @@ pub fn gw_quadrature(hh: f64) -> [f64; 4] {
         let (ul, ur) = (k as f64 * w, (k + 1) as f64 * w);
         if k > 0 && ul * ul + hh > 0.0 {
             let bound = 2.0 * ur * (-0.5 * (ul * ul + hh).powi(2)).exp() * ur.max(1.0).powi(3) * w;
-            if s.iter().all(|&x| bound < x * (-60.0_f64).exp2()) {
+            if s.iter().all(|&x| bound < x * ROUNDS_AWAY) {
                 break;
             }
         }
-        let mid = (k as f64 + 0.5) * w;
-        for (x, gw) in GL_X.iter().zip(GL_W) {
-            for u in [mid - 0.5 * w * x, mid + 0.5 * w * x] {
-                let g = 2.0 * u * (-0.5 * (u * u + hh).powi(2)).exp() * gw * 0.5 * w;
-                // u^(2n+1) for n = 0, 1/2, 1, 3/2: u, u^2, u^3, u^4
-                s[0] += g;
-                s[1] += g * u;
-                s[2] += g * u * u;
-                s[3] += g * u * u * u;
-            }
-        }
+        gw_panel(hh, k, w, &mut s);
     }
     let c = 1.0 / (2.0 * PI).sqrt();
     s.map(|x| x * c)
+}
+
+/// `2^-60`: a term below this fraction of a sum is under half its ulp (`2^-53`) with margin.
+const ROUNDS_AWAY: f64 = 1.0 / (1u64 << 60) as f64;
+
+/// Adds panel `k` (width `w`) of the four moments' 8-point Gauss-Legendre sums to `s`.
+fn gw_panel(hh: f64, k: usize, w: f64, s: &mut [f64; 4]) {
+    let mid = (k as f64 + 0.5) * w;
+    for (x, gw) in GL_X.iter().zip(GL_W) {
+        for u in [mid - 0.5 * w * x, mid + 0.5 * w * x] {
+            let g = 2.0 * u * (-0.5 * (u * u + hh).powi(2)).exp() * gw * 0.5 * w;
+            // u^(2n+1) for n = 0, 1/2, 1, 3/2: u, u^2, u^3, u^4
+            s[0] += g;
+            s[1] += g * u;
+            s[2] += g * u * u;
+            s[3] += g * u * u * u;
+        }
+    }
 }
 
 impl Gw {
@@ -489,21 +497,10 @@ mod tests {
 
     /// `gw_quadrature` over all its panels, as before its early stop.
     fn gw_all_panels(hh: f64) -> [f64; 4] {
-        let u_max = (40.0 - hh).max(1.0).sqrt();
-        let panels = 50;
-        let w = u_max / panels as f64;
+        let w = (40.0 - hh).max(1.0).sqrt() / 50.0;
         let mut s = [0.0; 4];
-        for k in 0..panels {
-            let mid = (k as f64 + 0.5) * w;
-            for (x, gw) in GL_X.iter().zip(GL_W) {
-                for u in [mid - 0.5 * w * x, mid + 0.5 * w * x] {
-                    let g = 2.0 * u * (-0.5 * (u * u + hh).powi(2)).exp() * gw * 0.5 * w;
-                    s[0] += g;
-                    s[1] += g * u;
-                    s[2] += g * u * u;
-                    s[3] += g * u * u * u;
-                }
-            }
+        for k in 0..50 {
+            gw_panel(hh, k, w, &mut s);
         }
         let c = 1.0 / (2.0 * PI).sqrt();
         s.map(|x| x * c)

@@ -546,11 +546,9 @@ impl Element for Chassis {
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
         // the body rates and the grade only for the quantities that need them (an output row
         // asks for each quantity separately)
-        let loads = || (self.body_rates(c.u), self.grade(c.sig).1);
-        let fz = |i: usize| {
-            let (body, cos_g) = loads();
-            self.load(i, &body, x, cos_g).2.max(0.0)
-        };
+        let at = || (self.body_rates(c.u), self.grade(c.sig).1);
+        let fz =
+            |(body, cos_g): &([f64; 4], f64), i: usize| self.load(i, body, x, *cos_g).2.max(0.0);
         match q {
             0 => self.rows[BODY].dot(c.u),
             1 => self.rows[BODY].dot(c.u) * 3.6,
@@ -559,18 +557,16 @@ impl Element for Chassis {
             4 => x[STH],
             5 => x[SZ],
             6 => x[SPH],
-            7..=10 => fz(q - 7),
+            7..=10 => fz(&at(), q - 7),
             11..=14 => {
                 // the corner's load and tyre only (as `corners` computes them)
                 let i = q - 11;
-                self.p.tyres[i].fx(x[SKAPPA + i], fz(i))
+                self.p.tyres[i].fx(x[SKAPPA + i], fz(&at(), i))
             }
             15..=18 => x[SKAPPA + q - 15],
             19 | 20 => {
-                let (body, cos_g) = loads();
-                let fz = |i: usize| self.load(i, &body, x, cos_g).2.max(0.0);
-                let i = 2 * (q - 19);
-                fz(i) + fz(i + 1)
+                let (a, i) = (at(), 2 * (q - 19));
+                fz(&a, i) + fz(&a, i + 1)
             }
             _ => self.rows[WHEEL0 + q - 21].dot(c.u),
         }

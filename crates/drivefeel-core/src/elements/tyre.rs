@@ -225,6 +225,17 @@ impl Tyre {
     }
 }
 
+/// `sgn k` of the curvature factor: -1, 0 or 1 (`f64::signum` gives 1 at 0).
+fn sign(k: f64) -> f64 {
+    if k > 0.0 {
+        1.0
+    } else if k < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
 /// `F_x` of `N` tyres at once (`Tyre::fx` is the case `N = 1`): for each tyre the formula of
 /// the module documentation, arranged phase by phase (the coefficients of every
 /// tyre, then every first `atan`, every second `atan`, every `sin`). Each tyre's force is a
@@ -244,14 +255,7 @@ pub fn fx_many<const N: usize>(tyres: [&Tyre; N], kappa: [f64; N], fz: [f64; N])
         d[i] = t.mu(dfz) * fz;
         let b = t.k_per_fz(dfz) * fz / (c[i] * d[i]);
         let k = kappa[i] + t.phx1 + t.phx2 * dfz;
-        let sgn = if k > 0.0 {
-            1.0
-        } else if k < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
-        e[i] = (t.e0(dfz) * (1.0 - t.pex4 * sgn)).min(1.0);
+        e[i] = (t.e0(dfz) * (1.0 - t.pex4 * sign(k))).min(1.0);
         bk[i] = b * k;
         sv[i] = fz * (t.pvx1 + t.pvx2 * dfz);
     }
@@ -361,14 +365,7 @@ mod tests {
         let d = t.mu(dfz) * fz;
         let b = t.k_per_fz(dfz) * fz / (c * d);
         let k = kappa + t.phx1 + t.phx2 * dfz;
-        let sgn = if k > 0.0 {
-            1.0
-        } else if k < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
-        let e = (t.e0(dfz) * (1.0 - t.pex4 * sgn)).min(1.0);
+        let e = (t.e0(dfz) * (1.0 - t.pex4 * sign(k))).min(1.0);
         let bk = b * k;
         d * (c * (bk - e * (bk - bk.atan())).atan()).sin() + fz * (t.pvx1 + t.pvx2 * dfz)
     }
