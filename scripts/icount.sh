@@ -6,6 +6,9 @@
 # a change that could alter those with interleaved wall-time runs as well).
 # usage: scripts/icount.sh [BIN] MODEL.toml [VAR=value ...]
 #   BIN defaults to target/release/examples/run (cargo build --release --example run)
+# valgrind cannot decode the AVX-512 and GFNI instructions that .cargo/config.toml's
+# target-cpu=native emits on this machine; build the binaries to count with
+#   RUSTFLAGS="-C target-cpu=x86-64-v3" cargo build --release --example run --target-dir DIR
 set -euo pipefail
 if [[ "${1:-}" == *.toml ]]; then BIN=target/release/examples/run; else BIN=$1; shift; fi
 MODEL=$1; shift

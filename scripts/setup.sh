@@ -31,7 +31,7 @@ stamp=$(
         python -VV
         rustc -vV
         echo "maturin $MATURIN_VERSION RUSTFLAGS=${RUSTFLAGS:-} CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-}"
-        find Cargo.toml Cargo.lock pyproject.toml crates -type f -not -path '*/target/*' -print0 |
+        find Cargo.toml Cargo.lock pyproject.toml .cargo crates -type f -not -path '*/target/*' -print0 |
             LC_ALL=C sort -z | xargs -0 sha256sum
     } | sha256sum | cut -d' ' -f1
 )
