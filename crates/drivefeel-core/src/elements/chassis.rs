@@ -431,7 +431,7 @@ impl Chassis {
         );
         for (ki, fx) in k.iter_mut().zip(fx) {
             ki.fx = fx;
-            ki.m_rr = p.c_rr * ki.fz * p.r * (ki.omega * p.r / p.v_eps).tanh();
+            ki.m_rr = p.c_rr * ki.fz * p.r * tanh(ki.omega * p.r / p.v_eps);
         }
         k
     }
@@ -446,6 +446,17 @@ impl Chassis {
         let (xi, yi) = self.xy[i];
         let c = if i < 2 { self.p.c_front } else { self.p.c_rear };
         self.fs0[i] - c * (x[SZ] + xi * x[STH] + yi * x[SPH])
+    }
+}
+
+/// `tanh x`, with the libm call skipped where its result is `+-1` exactly (from `|x| = 19.06`
+/// on, checked on a dense grid; 20 leaves a margin): the rolling resistance's sign once the wheel
+/// turns faster than `20 v_eps / r`, most of a drive.
+fn tanh(x: f64) -> f64 {
+    if x.abs() >= 20.0 {
+        x.signum()
+    } else {
+        x.tanh()
     }
 }
 
@@ -621,5 +632,21 @@ mod tests {
             let k = t.free_rolling_slip(fz);
             assert!(t.fx(k, fz).abs() < 1e-9, "{}", t.fx(k, fz));
         }
+    }
+
+    #[test]
+    fn tanh_shortcut_is_libm_tanh_to_the_bit() {
+        // both sides of the cut, far out, and the special values
+        let n = 200_000;
+        for i in 0..=n {
+            let x = 18.0 + 4.0 * i as f64 / n as f64;
+            for x in [x, -x, 50.0 * x, -50.0 * x] {
+                assert_eq!(tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
+            }
+        }
+        for x in [0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, f64::MAX] {
+            assert_eq!(tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
+        }
+        assert!(tanh(f64::NAN).is_nan());
     }
 }
