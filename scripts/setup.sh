@@ -6,7 +6,8 @@
 #   bash scripts/setup.sh            # then: source .venv/bin/activate
 #
 # Cheap when nothing changed: the build is skipped while the Rust sources, the Cargo and
-# pyproject files and the toolchains hash the same as at the last successful build (edits to
+# pyproject files (with .cargo/config.toml), RUSTFLAGS (unset and empty differ: empty is the
+# portable build) and the toolchains hash the same as at the last successful build (edits to
 # python/ need no rebuild). DRIVEFEEL_REBUILD=1 forces it. PYTHON overrides the interpreter
 # that creates the venv (default: python3, >= 3.11).
 set -euo pipefail
@@ -30,7 +31,7 @@ stamp=$(
     {
         python -VV
         rustc -vV
-        echo "maturin $MATURIN_VERSION RUSTFLAGS=${RUSTFLAGS:-} CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-}"
+        echo "maturin $MATURIN_VERSION RUSTFLAGS=${RUSTFLAGS-(unset)} CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-}"
         find Cargo.toml Cargo.lock pyproject.toml .cargo crates -type f -not -path '*/target/*' -print0 |
             LC_ALL=C sort -z | xargs -0 sha256sum
     } | sha256sum | cut -d' ' -f1
