@@ -365,17 +365,13 @@ damper = { c = 1500.0, d = 5.0, J = 0.02 }
 """
 
 
-def converter_car(
-    tmp: Path, driver: str, stop: float, outputs: list[str], braked: bool = False
-) -> drivefeel.Result:
-    """The car with the converter instead of the wet clutch; `braked`: the brakes start applied
-    (line pressure at p_max from t = 0)."""
+def converter_car(tmp: Path, driver: str, stop: float, outputs: list[str]) -> drivefeel.Result:
+    """The car with the converter instead of the wet clutch (its brake lines start at the
+    pedal's pressure, `p_start = "steady"`)."""
     veh = (VEH / "Car1500FR.toml").read_text(encoding="utf-8")
     start = veh.index("[engagement]")
     end = veh.index("[gearset]")
     edits = {veh[start:end]: CONVERTER + "\n"}
-    if braked:
-        edits["T_actuator = 0.05 }"] = "T_actuator = 0.05, p_start = 1.0e7 }"
     return drivefeel.load(write_pair(tmp, edits, experiment_text(driver, stop, outputs))).simulate()
 
 
@@ -389,7 +385,6 @@ def test_converter_car_holds_on_the_brakes_and_locks_up(tmp_path: Path) -> None:
         "clutch = [[0.0, 0.0], [5.0, 0.0]]",
         5.0,
         ["chassis.x", "engagement.tau_turbine", "brake_rr.mode"],
-        braked=True,
     )
     # travel: where the car is after 5 s; the rocking on tyres and suspension while the stall
     # load pulls the idle down (750 -> 540 rpm, the idle controller brings it back) is reported

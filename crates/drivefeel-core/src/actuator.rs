@@ -12,6 +12,9 @@
 //!
 //! so that after a step from `p_start` to `p_cmd` at `t0`,
 //! `p(t) = p_cmd + (p_start - p_cmd) exp(-(t - t0) / T)`.
+//! `p_start` is a pressure (Pa, default 0: an empty line) or `"steady"`: the line at rest at the
+//! start, `p(t0) = p_cmd(t0)` (dp/dt = 0; a car that has stood with the brake held, as
+//! Modelica's `initType = SteadyState` for a first-order block).
 //! The piston turns the pressure into the normal force on the friction surfaces,
 //! `F_n = A_piston (p - p_release)` (N), the element being free while `F_n <= 0`
 //! (`p_release`: the pressure that balances the return spring, 0 for a brake caliper).
@@ -24,7 +27,42 @@
 use crate::elements::input;
 use crate::error::Result;
 use crate::signals::{Input, Signals};
-use crate::spec::Item;
+use crate::spec::{Item, V};
+
+/// Start value of a lagged line pressure (`p_start`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PStart {
+    /// A given pressure (Pa).
+    Pa(f64),
+    /// The command's value at the start time.
+    Steady,
+}
+
+impl PStart {
+    /// `key` as a pressure in Pa (`>= 0`, default 0) or the string `"steady"`.
+    pub fn parse(item: &Item, key: &str) -> Result<PStart> {
+        if let Some((_, _, v)) = item.raw(key) {
+            if let V::Str(s) = &v.v {
+                if s == "steady" {
+                    return Ok(PStart::Steady);
+                }
+                return Err(item.err(
+                    Some(key),
+                    format!("expected a pressure in Pa or \"steady\", found \"{s}\""),
+                ));
+            }
+        }
+        Ok(PStart::Pa(item.non_negative_or(key, 0.0)?))
+    }
+
+    /// The start pressure (Pa), given the command `p_cmd0` at the start time.
+    pub fn value(self, p_cmd0: f64) -> f64 {
+        match self {
+            PStart::Pa(p) => p,
+            PStart::Steady => p_cmd0,
+        }
+    }
+}
 
 /// Pressure state scale (Pa per unit of the state): bar keeps the absolute tolerance meaningful.
 pub const P_SCALE: f64 = 1e5;
@@ -37,7 +75,7 @@ pub struct Actuator {
     clamp01: bool,
     /// Lag time constant `T` (s); 0: no lag, no state.
     pub t_lag: f64,
-    p_start: f64,
+    p_start: PStart,
 }
 
 impl Actuator {
@@ -63,7 +101,7 @@ impl Actuator {
 
     fn lag(item: &Item, cmd: Input, gain: f64, clamp01: bool) -> Result<Actuator> {
         let t_lag = item.non_negative_or("T_actuator", 0.0)?;
-        let p_start = item.non_negative_or("p_start", 0.0)?;
+        let p_start = PStart::parse(item, "p_start")?;
         if t_lag == 0.0 && item.has("p_start") {
             return Err(item.err(
                 Some("p_start"),
@@ -83,9 +121,10 @@ impl Actuator {
         usize::from(self.t_lag > 0.0)
     }
 
-    pub fn init_states(&self, xs: &mut [f64]) {
+    /// The start pressure, with the signals `sig` at the start time.
+    pub fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
         if self.t_lag > 0.0 {
-            xs[0] = self.p_start / P_SCALE;
+            xs[0] = self.p_start.value(self.command(sig)) / P_SCALE;
         }
     }
 

@@ -485,12 +485,13 @@ impl Friction {
         &y[self.state_off..self.state_off + self.n_states()]
     }
 
-    pub fn init_states(&self, xs: &mut [f64]) {
+    /// Start values, with the signals `sig` at the start time.
+    pub fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
         if let Some(w) = &self.wet {
-            w.init_states(xs);
+            w.init_states(sig, xs);
         }
         if let Some(p) = &self.piston {
-            p.act.init_states(xs);
+            p.act.init_states(sig, xs);
         }
     }
 

@@ -341,8 +341,11 @@ impl System {
         self.ws.borrow().rhs_count
     }
 
-    /// Initial state: velocities `u0` and the element states' start values.
-    pub fn initial_state(&self, u0: &[f64]) -> Vec<f64> {
+    /// Initial state at `t0`: velocities `u0` and the element states' start values (an
+    /// actuator that starts steady needs its command, i.e. the signals at `t0`).
+    pub fn initial_state(&self, t0: f64, u0: &[f64]) -> Vec<f64> {
+        let mut sig = vec![0.0; self.signals.len()];
+        self.signals.eval(t0, t0, &mut sig);
         let mut y = vec![0.0; self.n_y];
         y[..self.n_u].copy_from_slice(u0);
         for (e, el) in self.elements.iter().enumerate() {
@@ -350,7 +353,7 @@ impl System {
         }
         for fr in &self.frictions {
             let o = fr.state_off;
-            fr.init_states(&mut y[o..o + fr.n_states()]);
+            fr.init_states(&sig, &mut y[o..o + fr.n_states()]);
         }
         y[self.off_probe..self.off_probe + self.probes.len()].copy_from_slice(&self.probe_starts);
         y

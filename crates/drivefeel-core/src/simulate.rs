@@ -153,8 +153,8 @@ fn diffsol_problem(
 
 fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, System, Vec<f64>)> {
     sys0.set_energy_audit(s.energy_audit);
-    let mut y = sys0.initial_state(u0);
     let t0 = s.start_time;
+    let mut y = sys0.initial_state(t0, u0);
     let init = sys0.handle_event(t0, &mut y, true, None)?;
     let n_y = sys0.n_y;
     let e_kin0 = sys0.kinetic_energy(&y[..sys0.n_u]);

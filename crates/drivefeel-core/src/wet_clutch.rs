@@ -44,6 +44,7 @@
 //! States (after the element states in `y`): `p / 1e5` (bar) and, hydrodynamic, `h / h0`
 //! (the scaled states keep the integrator's absolute tolerance meaningful).
 
+use crate::actuator::PStart;
 use crate::elements::input;
 use crate::error::Result;
 use crate::oil::{self, OilState};
@@ -95,7 +96,7 @@ pub struct WetClutch {
     pub rate: f64,
     pub p_cmd: Input,
     pub tau_act: f64,
-    pub p_start: f64,
+    pub p_start: PStart,
     pub film: Option<Film>,
     pub mu: Table1D,
     pub mu0: f64,
@@ -133,7 +134,7 @@ pub fn parse(item: &Item, sigs: &Signals) -> Result<WetClutch> {
     let pv = item.req_num_or_signal("pressure")?;
     let p_cmd = input(item, "pressure", pv, sigs)?;
     let tau_act = item.positive_or("tau_act", 0.01)?;
-    let p_start = item.f64_or("p_start", 0.0)?;
+    let p_start = PStart::parse(item, "p_start")?;
     let mu = crate::friction::speed_table(item, "mu_pos", "friction coefficients", 0.12)?;
     let open_drag = item.opt_bool("open_drag")?.unwrap_or(false);
     let peak = item.f64_or("peak", 1.0)?;
@@ -377,8 +378,9 @@ impl WetClutch {
         }
     }
 
-    pub fn init_states(&self, xs: &mut [f64]) {
-        xs[0] = self.p_start / P_SCALE;
+    /// Start values, with the signals `sig` at the start time.
+    pub fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
+        xs[0] = self.p_start.value(self.p_cmd.get(sig)) / P_SCALE;
         if self.model == WetModel::Hydrodynamic {
             xs[1] = 1.0;
         }

@@ -411,6 +411,42 @@ fn wheel_brake_releases_through_the_lag() {
     assert!(r.energy.relative_residual < 1e-6, "{:?}", r.energy);
 }
 
+/// `p_start = "steady"`: the line starts at the pedal's pressure `0.6 p_max` and stays there
+/// (dp/dt = 0) until the release at `t_r`; then the release follows the closed form of
+/// [`wheel_brake_releases_through_the_lag`] from `0.6 p_max`,
+/// `t_b = t_r + T ln(0.6 K p_max / load)`. The default start, an empty line, begins at 0.
+#[test]
+fn wheel_brake_starts_steady_on_its_pedal() {
+    let (tr, ta, load, u0) = (0.2, 0.05, 300.0, 0.6);
+    let sig = |start: &str| {
+        format!(
+            "{start}T_actuator = {ta}\n[[signal]]\ntype = \"Step\"\nname = \"pedal\"\noffset = {u0}\nheight = -{u0}\nstart_time = {tr}"
+        )
+    };
+    let r = run_tight(&wheel(
+        load,
+        "\"pedal\"",
+        &sig("p_start = \"steady\"\n"),
+        0.5,
+    ));
+    let p0 = u0 * P_MAX;
+    for (t, p) in col(&r, "time").iter().zip(col(&r, "brake.p")) {
+        if *t <= tr {
+            assert!((p - p0).abs() <= 1e-12 * p0, "t {t}: p {p}, expected {p0}");
+        }
+    }
+    let tb = tr + ta * (K_BRAKE * p0 / load).ln();
+    let t_sim = event_time(&r, "brake: 0 -> 1");
+    println!("steady start: breakaway at {t_sim}, closed form {tb}");
+    assert!(
+        (t_sim - tb).abs() < 1e-6,
+        "broke away at {t_sim}, expected {tb}"
+    );
+    let empty = run_tight(&wheel(load, "\"pedal\"", &sig(""), 0.5));
+    assert_eq!(col(&empty, "brake.p")[0], 0.0);
+    assert!(col(&empty, "brake.p")[1] < p0);
+}
+
 // ---- bad inputs: errors name the file, the line, the element and the key ----
 
 fn fail(src: &str) -> drivefeel_core::Error {
@@ -497,4 +533,22 @@ fn bad_wheel_brake_inputs() {
     );
     let src = wheel(1.0, "1.5", "", 1.0);
     check(&fail(&src), &src, "pedal = 1.5", "brake", "pedal", "[0, 1]");
+    let src = wheel(1.0, "1.0", "T_actuator = 0.05\np_start = \"full\"", 1.0);
+    check(
+        &fail(&src),
+        &src,
+        "p_start",
+        "brake",
+        "p_start",
+        "or \"steady\"",
+    );
+    let src = wheel(1.0, "1.0", "T_actuator = 0.05\np_start = -1e5", 1.0);
+    check(
+        &fail(&src),
+        &src,
+        "p_start",
+        "brake",
+        "p_start",
+        "must be >= 0",
+    );
 }

@@ -102,6 +102,20 @@ fn squeeze_film_impermeable_matches_closed_form() {
     assert!(worst < 1e-6, "worst relative error {worst:e}");
 }
 
+/// `p_start = "steady"` starts the actuator at its command (here the constant 3e5 Pa): the same
+/// initial state as `p_start = 3e5`, so the same run to the bit.
+#[test]
+fn steady_start_is_the_command_at_the_start() {
+    let given = run(&squeeze_model(1e-8, 0.0, 0.02));
+    let steady =
+        run(&squeeze_model(1e-8, 0.0, 0.02).replace("p_start = 3e5", "p_start = \"steady\""));
+    assert_eq!(col(&given, "clutch.h"), col(&steady, "clutch.h"));
+    assert_eq!(
+        col(&given, "clutch.F_contact"),
+        col(&steady, "clutch.F_contact")
+    );
+}
+
 /// `int dh / (h^3 + q^3)` (a primitive).
 fn prim(h: f64, q: f64) -> f64 {
     (2.0 * (h + q).ln() - (h * h - h * q + q * q).ln()) / (6.0 * q * q)
