@@ -44,7 +44,7 @@
 //! States (after the element states in `y`): `p / 1e5` (bar) and, hydrodynamic, `h / h0`
 //! (the scaled states keep the integrator's absolute tolerance meaningful).
 
-use crate::actuator::PStart;
+use crate::actuator::{PStart, P_SCALE};
 use crate::elements::input;
 use crate::error::Result;
 use crate::oil::{self, OilState};
@@ -53,9 +53,6 @@ use crate::spec::Item;
 use crate::table::Table1D;
 use std::f64::consts::PI;
 use std::sync::OnceLock;
-
-/// Pressure state scale (Pa per unit of the state).
-const P_SCALE: f64 = 1e5;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WetModel {

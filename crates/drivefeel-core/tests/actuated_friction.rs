@@ -533,22 +533,13 @@ fn bad_wheel_brake_inputs() {
     );
     let src = wheel(1.0, "1.5", "", 1.0);
     check(&fail(&src), &src, "pedal = 1.5", "brake", "pedal", "[0, 1]");
-    let src = wheel(1.0, "1.0", "T_actuator = 0.05\np_start = \"full\"", 1.0);
-    check(
-        &fail(&src),
-        &src,
-        "p_start",
-        "brake",
-        "p_start",
-        "or \"steady\"",
-    );
-    let src = wheel(1.0, "1.0", "T_actuator = 0.05\np_start = -1e5", 1.0);
-    check(
-        &fail(&src),
-        &src,
-        "p_start",
-        "brake",
-        "p_start",
-        "must be >= 0",
-    );
+    for (start, words) in [("\"full\"", "or \"steady\""), ("-1e5", "must be >= 0")] {
+        let src = wheel(
+            1.0,
+            "1.0",
+            &format!("T_actuator = 0.05\np_start = {start}"),
+            1.0,
+        );
+        check(&fail(&src), &src, "p_start", "brake", "p_start", words);
+    }
 }
