@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-REFDATA = Path(__file__).resolve().parents[2].parent / "shared" / "msl_refdata"
+REFDATA = Path(__file__).resolve().parents[1] / "data" / "msl"
 
 
 def _load_csvcompare() -> ModuleType:
@@ -232,7 +232,7 @@ def test_read_reference_keeps_duplicated_rows(tmp_path: Path) -> None:
 
 def _require_refdata() -> None:
     if not REFDATA.is_dir():
-        pytest.fail(f"MSL reference data not found at {REFDATA} (sibling folder shared/)")
+        pytest.fail(f"MSL reference data not found at {REFDATA} (it ships in tests/data/msl)")
 
 
 def test_reference_tube_sizes_of_the_spec() -> None:

@@ -2,7 +2,7 @@
 
 For each MSL example rebuilt in ``examples/msl/`` (spec: ``shared/reference/msl_cases.md``) this
 module simulates the model and checks it against the Modelica Association's reference CSV
-(``shared/msl_refdata/<Domain>_<Name>/``):
+(``tests/data/msl/<Domain>_<Name>/``, provenance in its ``SOURCES.md``):
 
 * every comparison signal (``comparisonSignals.txt`` without the start flags, plus the derived
   speeds the spec asks for) passes the csv-compare tube at tolerance 2e-3, as MA's regression
@@ -39,7 +39,7 @@ from drivefeel.csvcompare import (
 )
 
 REPO = Path(__file__).resolve().parents[2]
-REFDATA = Path(__file__).resolve().parents[2].parent / "shared" / "msl_refdata"
+REFDATA = Path(__file__).resolve().parents[1] / "data" / "msl"
 EXAMPLES = REPO / "examples" / "msl"
 REPORT = REPO / "out" / "validation" / "msl_report.md"
 
@@ -205,9 +205,8 @@ SIM_ERRORS: dict[str, str] = {}
 def _require_refdata() -> None:
     if not REFDATA.is_dir():
         pytest.fail(
-            f"MSL reference data not found at {REFDATA}: the repository's sibling folder "
-            "'shared/msl_refdata' (shared/ next to the repository root) is required for the "
-            "MSL validation tests",
+            f"MSL reference data not found at {REFDATA}: it ships with the repository "
+            "(tests/data/msl, see its SOURCES.md)",
             pytrace=False,
         )
 
