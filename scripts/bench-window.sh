@@ -7,7 +7,9 @@
 # other processes kept more than 10 % of the CPUs busy during the pause before it (from
 # /proc/stat; the pauses are idle for this script); the summary lists the quiet samples and all.
 # usage: scripts/bench-window.sh [BIN] MODEL.toml MINUTES [EVERY] [REPEAT]
-#   BIN defaults to target/release/examples/run (cargo build --release --example run)
+#   BIN defaults to target/release/examples/run (cargo build --release --example run); build it
+#   with RUSTFLAGS="-C target-cpu=native" for the code that scripts/setup.sh builds and that
+#   BENCHMARKS.md measured from its seventh session on, without for the portable code of a wheel
 #   TARGET_MS=20 (default) sets the threshold whose share of samples is reported
 # Writes one line per sample to stdout, then the summary.
 set -euo pipefail

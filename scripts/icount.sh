@@ -6,8 +6,10 @@
 # a change that could alter those with interleaved wall-time runs as well).
 # usage: scripts/icount.sh [BIN] MODEL.toml [VAR=value ...]
 #   BIN defaults to target/release/examples/run (cargo build --release --example run)
-# valgrind cannot decode the AVX-512 and GFNI instructions that .cargo/config.toml's
-# target-cpu=native emits on this machine; build the binaries to count with
+# valgrind cannot decode the AVX-512 and GFNI instructions that target-cpu=native (the default
+# of scripts/setup.sh and test.sh, scripts/rustflags.sh) emits on this machine; a plain cargo
+# build is portable (x86-64 baseline), which does not measure what developers run. Build the
+# binaries to count with
 #   RUSTFLAGS="-C target-cpu=x86-64-v3" cargo build --release --example run --target-dir DIR
 set -euo pipefail
 if [[ "${1:-}" == *.toml ]]; then BIN=target/release/examples/run; else BIN=$1; shift; fi

@@ -5,6 +5,11 @@
 #
 #   bash scripts/setup.sh            # then: source .venv/bin/activate
 #
+# The core is built for this machine's CPU (`-C target-cpu=native` on x86-64, from
+# scripts/rustflags.sh) unless RUSTFLAGS is set: RUSTFLAGS="" gives the portable build that
+# `pip install .` and wheels get. Without the cargo feature `diffsol`, like users' builds
+# (scripts/test.sh switches it on for the Rust tests only).
+#
 # Cheap when nothing changed: the build is skipped while the Rust sources, the Cargo and
 # pyproject files (with .cargo/config.toml), RUSTFLAGS (unset and empty differ: empty is the
 # portable build) and the toolchains hash the same as at the last successful build (edits to
@@ -13,6 +18,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
+# shellcheck source=scripts/rustflags.sh
+source scripts/rustflags.sh
 MATURIN_VERSION=1.16.0
 PY=${PYTHON:-python3}
 STAMP=.venv/.drivefeel-build-stamp

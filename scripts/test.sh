@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Everything CI checks: formatting, lints and tests of the Rust workspace and the Python layer.
+# Everything CI checks: formatting, lints and tests of the Rust workspace and the Python layer,
+# and what users install (scripts/check-wheel.sh).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
+# The RUSTFLAGS of setup.sh's maturin build (`-C target-cpu=native` unless RUSTFLAGS is set):
+# cargo below must build with the same ones, or it rebuilds everything.
+# shellcheck source=scripts/rustflags.sh
+source scripts/rustflags.sh
 bash scripts/setup.sh
 
 export VIRTUAL_ENV="$PWD/.venv"
@@ -27,11 +32,23 @@ step() { printf '\n==> %s\n' "$*"; }
 
 step cargo fmt --check
 cargo fmt --all --check
-step cargo clippy
+# diffsol, the reference solver of tests/integrators.rs, is a cargo feature that users' builds
+# lack: lints and tests run with it; the lints also without it (a check build of the two crates
+# of the workspace, its dependencies shared with the first), and the default build's own test
+# (the error for `method = "diffsol_bdf"`, in tests/bad_inputs.rs) runs without it, reusing the
+# drivefeel-core that setup.sh's maturin build made.
+with_diffsol=(--features drivefeel-core/diffsol)
+step cargo clippy "${with_diffsol[@]}"
+cargo clippy --workspace --all-targets --release "${with_diffsol[@]}" -- -D warnings
+step cargo clippy, default features
 cargo clippy --workspace --all-targets --release -- -D warnings
-step cargo test
-cargo test --workspace --release
+step cargo test "${with_diffsol[@]}"
+cargo test --workspace --release "${with_diffsol[@]}"
+step cargo test, default features: tests/bad_inputs.rs
+cargo test --workspace --release --test bad_inputs
 step ruff
 ruff check python tests
 step pytest
 pytest -q tests/python
+step check-wheel: maturin build, pip install ., portable
+bash scripts/check-wheel.sh

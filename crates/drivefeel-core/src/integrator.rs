@@ -1,11 +1,14 @@
 //! The project's integrator trait, and its implementation on diffsol's BDF (pinned `=0.19.0`;
-//! its API changes every minor release, so nothing else in the crate touches diffsol).
+//! its API changes every minor release, so nothing else in the crate touches diffsol). diffsol
+//! is the reference solver, behind the cargo feature `diffsol` (off by default): without it
+//! only the trait and its helpers are compiled.
 //!
 //! The hybrid layer drives the integrator one step at a time: stop at the next time event,
 //! locate roots, move the state back to a root, and restart at order 1 with a new state
 //! after an event.
 
 use crate::result::SolverStats;
+#[cfg(feature = "diffsol")]
 use diffsol::{
     NalgebraContext, NalgebraLU, NalgebraMat, NalgebraVec, OdeEquationsImplicit, OdeSolverMethod,
     OdeSolverProblem, OdeSolverState, OdeSolverStopReason, Vector,
@@ -34,6 +37,11 @@ pub trait Integrator {
     /// step size.
     fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String>;
     fn stats(&self) -> SolverStats;
+    /// The state that dominated the last failed error test or Newton iteration, if the
+    /// integrator tracks it: a failure names its element.
+    fn worst_state(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// `g(t, y, out)`: a function of the state written into `out` (a right-hand side, root
@@ -61,11 +69,13 @@ pub fn check_in_step(t: f64, t0: f64, t1: f64) -> Result<(), String> {
 }
 
 /// The equations diffsol builds from our closures, on nalgebra dense vectors and matrices.
+#[cfg(feature = "diffsol")]
 pub trait DenseEqn:
     OdeEquationsImplicit<T = f64, V = NalgebraVec<f64>, M = NalgebraMat<f64>, C = NalgebraContext>
 {
 }
 
+#[cfg(feature = "diffsol")]
 impl<E> DenseEqn for E where
     E: OdeEquationsImplicit<
         T = f64,
@@ -80,6 +90,7 @@ impl<E> DenseEqn for E where
 /// a fresh solver from the modified state: order 1, a new step size, and a Jacobian of the new
 /// mode (a Jacobian left over from the previous mode lets the Newton corrections leak across
 /// the new stuck constraints).
+#[cfg(feature = "diffsol")]
 pub struct Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,
@@ -90,6 +101,7 @@ where
     scratch: std::cell::RefCell<Option<NalgebraVec<f64>>>,
 }
 
+#[cfg(feature = "diffsol")]
 impl<'a, Eqn> Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,
@@ -113,18 +125,21 @@ where
     }
 }
 
+#[cfg(feature = "diffsol")]
 fn copy_out<V: Vector<T = f64>>(v: &V, y: &mut [f64]) {
     for (i, yi) in y.iter_mut().enumerate() {
         *yi = v.get_index(i);
     }
 }
 
+#[cfg(feature = "diffsol")]
 fn copy_in<V: Vector<T = f64>>(y: &[f64], v: &mut V) {
     for (i, yi) in y.iter().enumerate() {
         v.set_index(i, *yi);
     }
 }
 
+#[cfg(feature = "diffsol")]
 fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics) {
     acc.steps += s.number_of_steps;
     acc.error_test_failures += s.number_of_error_test_failures;
@@ -135,6 +150,7 @@ fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics
     acc.factorizations += s.number_of_linear_solver_setups;
 }
 
+#[cfg(feature = "diffsol")]
 impl<'a, Eqn> Integrator for Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,

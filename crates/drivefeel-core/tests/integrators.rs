@@ -5,6 +5,9 @@
 //! other, measures each integrator's error: their difference mixes two errors of either sign.
 //! Also the Newton matrices of the chain and of the launch are reduced (`newton_matrix.rs`)
 //! and the chain's takes the banded path of `linalg.rs`.
+//!
+//! diffsol's runs need the cargo feature `diffsol` (`cargo test --features diffsol`; CI has
+//! it on); without it the project's BDF is still checked against the converged solution.
 
 use drivefeel_core::model::Method;
 use drivefeel_core::newton_matrix::NewtonMatrix;
@@ -117,10 +120,12 @@ fn settled(events: &[EventRecord]) -> Vec<(String, f64, String)> {
 fn agree(rel_path: &str, stop: Option<f64>, dt_ev: f64, rel: f64) {
     let mut m = model(rel_path);
     let truth = run(&mut m, Method::Bdf, stop, true);
-    let ours = run(&mut m, Method::Bdf, stop, false);
-    let reference = run(&mut m, Method::DiffsolBdf, stop, false);
+    #[allow(unused_mut)] // without the feature `diffsol` only the project's BDF runs
+    let mut runs = vec![("bdf", run(&mut m, Method::Bdf, stop, false))];
+    #[cfg(feature = "diffsol")]
+    runs.push(("diffsol_bdf", run(&mut m, Method::DiffsolBdf, stop, false)));
     let et = settled(&truth.events);
-    for (label, r) in [("bdf", &ours), ("diffsol_bdf", &reference)] {
+    for (label, r) in &runs {
         let er = settled(&r.events);
         assert_eq!(er.len(), et.len(), "{rel_path} ({label}): event counts");
         let worst = er
