@@ -1,6 +1,6 @@
 //! Dormand-Prince 5(4) explicit Runge-Kutta integrator behind the project's [`Integrator`]
 //! trait, for non-stiff models (friction networks without stiff springs: the MSL clutch
-//! cases). `method = "dopri5"` in `[simulation]`; the default stays diffsol's BDF.
+//! cases). `method = "dopri5"` in `[simulation]`; the default is the project's BDF (`bdf.rs`).
 //!
 //! Method: Dormand and Prince (1980), the coefficients and the continuous extension of order 4
 //! of Hairer, Norsett and Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., section
