@@ -65,7 +65,7 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "-o",
         "--output",
         metavar="OUTDIR",
-        type=Path,
+        type=_dir_arg,
         required=True,
         help="directory to write result.csv, summary.json and the plot into; it is created "
         "(with missing parents) if it does not exist",
@@ -80,6 +80,20 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         choices=PLOT_FORMATS,
         default="png",
         help="file format of the plot: png (default) or svg",
+    )
+    p.add_argument(
+        "--max-output-mb",
+        type=float,
+        default=None,
+        metavar="MB",
+        help="largest result the run may hold in memory, estimated from the output grid "
+        "before the run (default: the model's [simulation] max_output_mb, else 2048)",
+    )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="treat warnings (an energy audit that does not close) as errors: exit 2 and "
+        "write nothing",
     )
     p.set_defaults(func=cmd_run)
 
@@ -190,7 +204,7 @@ def _add_compare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="two or more experiment files",
     )
     p.add_argument(
-        "-o", "--output", metavar="OUTDIR", type=Path, required=True, help="output directory"
+        "-o", "--output", metavar="OUTDIR", type=_dir_arg, required=True, help="output directory"
     )
     p.add_argument("--format", choices=PLOT_FORMATS, default="png", help="plot file format")
     p.set_defaults(func=cmd_compare)
@@ -426,19 +440,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     outdir: Path = args.output
-    if outdir.exists() and not outdir.is_dir():
-        print(f"drivefeel run: error: {outdir} exists and is not a directory", file=sys.stderr)
+    problem = _outdir_problem(outdir)
+    if problem is not None:
+        print(f"drivefeel run: error: -o {str(outdir)!r}: {problem}", file=sys.stderr)
         return EXIT_MODEL
 
     t0 = time.perf_counter()
     model = drivefeel.load(args.model)
     t1 = time.perf_counter()
-    result = model.simulate()
+    result = model.simulate(max_output_mb=args.max_output_mb)
     t2 = time.perf_counter()
+
+    for w in result.warnings:
+        print(f"drivefeel run: {'error' if args.strict else 'warning'}: {w}", file=sys.stderr)
+    if args.strict and result.warnings:
+        print("drivefeel run: --strict: nothing written", file=sys.stderr)
+        return EXIT_MODEL
 
     from drivefeel import experiment
 
-    doc = experiment.read_experiment(args.model)
     summary = {
         "model": model.name,
         "file": str(args.model),
@@ -448,6 +468,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         "solver": result.stats,
         "energy": result.energy,
         "events": result.events,
+        "warnings": result.warnings,
         "drivefeel_version": drivefeel.__version__,
     }
     writers: dict[str, Writer] = {
@@ -455,9 +476,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         "summary.json": lambda p: _write_json(p, summary),
     }
     stale = [f"plot.{fmt}" for fmt in PLOT_FORMATS] + ["metrics.json"]
-    if doc is not None:
-        config = experiment.metrics_config(doc)
-        values = experiment.compute_metrics(result, config)
+    config = model.metrics_config
+    if config is not None:
+        values = result.metrics()
         writers["metrics.json"] = lambda p: _write_json(p, values)
         if not args.no_plot:
             writers[f"plot.{args.format}"] = lambda p: experiment.launch_figure(
@@ -497,19 +518,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if len(args.experiments) < 2:
         print("drivefeel compare: error: give at least two experiment files", file=sys.stderr)
         return EXIT_MODEL
+    problem = _outdir_problem(args.output)
+    if problem is not None:
+        print(f"drivefeel compare: error: -o {str(args.output)!r}: {problem}", file=sys.stderr)
+        return EXIT_MODEL
     runs: list[tuple[str, drivefeel.Result]] = []
     values: dict[str, dict[str, Any]] = {}
     configs: list[experiment.metrics.MetricsConfig] = []
-    for label, path in zip(_labels(args.experiments), args.experiments, strict=True):
-        doc = experiment.read_experiment(path)
-        if doc is None:
+    models = [drivefeel.load(path) for path in args.experiments]  # every file checked first
+    for label, path, model in zip(_labels(args.experiments), args.experiments, models, strict=True):
+        config = model.metrics_config
+        if config is None:
             print(f"drivefeel compare: error: {path} is not an experiment file", file=sys.stderr)
             return EXIT_MODEL
-        config = experiment.metrics_config(doc)
         configs.append(config)
-        result = drivefeel.load(path).simulate()
+        result = model.simulate()
+        for w in result.warnings:
+            print(f"drivefeel compare: warning: {label}: {w}", file=sys.stderr)
         runs.append((label, result))
-        values[label] = experiment.compute_metrics(result, config)
+        values[label] = result.metrics()
     table = experiment.metrics_table(list(values.items()))
     writers: dict[str, Writer] = {
         "metrics.json": lambda p: _write_json(p, values),
@@ -690,6 +717,29 @@ def cmd_calibrate_tc_transient(args: argparse.Namespace) -> int:
     print(fit.summary())
     print(f"wrote {args.output}" + (f", {plot}" if plot is not None else ""))
     return EXIT_OK
+
+
+def _dir_arg(text: str) -> Path:
+    """An output directory argument: an empty one is refused (Path("") would be ".")."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty directory name (use . for the current directory)")
+    return Path(text)
+
+
+def _outdir_problem(outdir: Path) -> str | None:
+    """Why `outdir` cannot be an output directory (a name too long for the file system, an
+    existing file), or None. Checked before any simulation."""
+    try:
+        exists = outdir.exists()
+        if exists and not outdir.is_dir():
+            return "exists and is not a directory"
+        # the temporary sibling that publish() writes into first must be creatable too
+        os.stat(outdir.absolute().parent / f".{outdir.name}.XXXXXXXX.tmp")
+    except FileNotFoundError:
+        pass
+    except OSError as e:
+        return e.strerror or str(e)
+    return None
 
 
 def _plot_format(path: Path) -> str:

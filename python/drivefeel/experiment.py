@@ -52,7 +52,11 @@ def metrics_config(doc: Mapping[str, Any]) -> metrics.MetricsConfig:
 def compute_metrics(
     result: Mapping[str, Array], config: metrics.MetricsConfig | None = None
 ) -> dict[str, Any]:
-    """The driveability metrics of an experiment's result (columns of vehicle.rs's outputs)."""
+    """The driveability metrics of an experiment's result (columns of vehicle.rs's outputs),
+    with `config`; without one, a `drivefeel.Result`'s own experiment `[metrics]` table (as
+    `drivefeel run` uses it), else the defaults."""
+    if config is None:
+        config = getattr(result, "metrics_config", None)
     for name in (ACCEL, SPEED):
         if name not in result:
             raise KeyError(f"the result has no column '{name}': list it in [simulation] outputs")

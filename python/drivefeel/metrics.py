@@ -105,6 +105,17 @@ WD_Q1 = 1.0 / math.sqrt(2.0)
 WD_Q4 = 0.63
 
 
+class ConfigError(ValueError):
+    """A bad value in a metrics config: ``key`` names the key, the message says what is
+    wrong ("metrics config: <key> ...", or "unknown key ..." for a key that does not exist)."""
+
+    def __init__(self, key: str, problem: str) -> None:
+        text = problem if problem.startswith("unknown key") else f"{key} {problem}"
+        super().__init__(f"metrics config: {text}")
+        self.key = key
+        self.problem = text
+
+
 @dataclass(frozen=True)
 class MetricsConfig:
     """Thresholds, filters and windows of :func:`compute` (SI units; defaults documented in
@@ -165,7 +176,7 @@ class MetricsConfig:
         for key in ("accel_order", "jerk_order"):
             order = getattr(self, key)
             if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 10:
-                raise ValueError(f"metrics config: {key} must be an integer 1..10, got {order!r}")
+                raise ConfigError(key, f"must be an integer 1..10, got {order!r}")
         _positive(self, "delay_threshold")
         if self.delay_peak_fraction is not None:
             _fraction(self, "delay_peak_fraction")
@@ -174,9 +185,8 @@ class MetricsConfig:
         _fraction(self, "rise_low")
         _fraction(self, "rise_high")
         if self.rise_low >= self.rise_high:
-            raise ValueError(
-                f"metrics config: rise_low ({self.rise_low}) must be below rise_high "
-                f"({self.rise_high})"
+            raise ConfigError(
+                "rise_low", f"({self.rise_low}) must be below rise_high ({self.rise_high})"
             )
         _non_negative(self, "plateau_start")
         _positive(self, "plateau_window")
@@ -187,9 +197,8 @@ class MetricsConfig:
             or not all(_is_number(b) for b in band)
             or not 0.0 < band[0] < band[1] < math.inf
         ):
-            raise ValueError(
-                f"metrics config: shuffle_band must be [low, high] with 0 < low < high (Hz), "
-                f"got {band!r}"
+            raise ConfigError(
+                "shuffle_band", f"must be [low, high] with 0 < low < high (Hz), got {band!r}"
             )
         object.__setattr__(self, "shuffle_band", (float(band[0]), float(band[1])))
         _fraction(self, "shuffle_min_fraction")
@@ -208,19 +217,17 @@ class MetricsConfig:
             if key not in known:
                 close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ValueError(f"metrics config: unknown key {key!r}{hint}")
+                raise ConfigError(key, f"unknown key {key!r}{hint}")
             if value is False and key in _OPTIONAL:
                 value = None
             elif key == "shuffle_band":
                 if not isinstance(value, list | tuple):
-                    raise ValueError(
-                        f"metrics config: shuffle_band must be [low, high] (Hz), got {value!r}"
-                    )
+                    raise ConfigError(key, f"must be [low, high] (Hz), got {value!r}")
                 value = tuple(value)
             elif key in ("accel_order", "jerk_order"):
                 pass  # checked in __post_init__
             elif not _is_number(value):
-                raise ValueError(f"metrics config: {key} must be a number, got {value!r}")
+                raise ConfigError(key, f"must be a number, got {value!r}")
             kwargs[key] = value
         return cls(**kwargs)
 
@@ -296,6 +303,12 @@ def compute(
         A :class:`Metrics` dict with every key of :data:`UNITS`.
     """
     cfg = config if config is not None else MetricsConfig()
+    short = _too_short(t, cfg)
+    if short is not None:
+        out = Metrics()
+        for name in UNITS:
+            out.nan(name, short)
+        return out
     ts = _as_time(t)
     acc = _as_column("a_x", a_x, ts.size)
     ped = None if pedal is None else _as_column("pedal", pedal, ts.size)
@@ -379,6 +392,12 @@ def signals(
     signal = _scipy_signal()
 
     cfg = config if config is not None else MetricsConfig()
+    short = _too_short(t, cfg)
+    if short is not None:
+        out = Metrics()
+        for name in UNITS:
+            out.nan(name, short)
+        return out
     ts = _as_time(t)
     acc = _as_column("a_x", a_x, ts.size)
     fs, tu, au, a_f, jerk = _grid_and_filters(ts, acc, cfg, Metrics())
@@ -754,6 +773,28 @@ def _median_rate(ts: Array) -> float:
     return 1.0 / float(np.median(steps))
 
 
+def _too_short(t: npt.ArrayLike, cfg: MetricsConfig) -> str | None:
+    """Why a record is too short for any metric (fewer than 4 samples, no duration, or
+    fewer than 4 points on the uniform grid), or None. A short run is not an error: its
+    metrics are reported as not computable, with this reason."""
+    ts = np.asarray(t, dtype=np.float64)
+    if ts.ndim != 1 or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) < 0.0):
+        return None  # bad input, reported by _as_time
+    if ts.size < 4:
+        return f"the record has {ts.size} samples; the metrics need at least 4"
+    duration = float(ts[-1] - ts[0])
+    if not duration > 0.0:
+        return "the record has zero duration"
+    fs = cfg.sample_rate if cfg.sample_rate is not None else _median_rate(ts)
+    points = duration * fs * (1.0 + 1e-12)
+    if not math.isfinite(points):
+        return f"the record ({duration:g} s) is too short for a uniform grid at {fs:g} Hz"
+    n = int(math.floor(points)) + 1
+    if n < 4:
+        return f"the record ({duration:g} s at {fs:g} Hz) gives {n} grid points; at least 4 needed"
+    return None
+
+
 def _as_time(t: npt.ArrayLike) -> Array:
     ts = _as_column("t", t, None)
     if ts.size < 4:
@@ -786,25 +827,23 @@ def _is_number(value: object) -> bool:
 def _number(cfg: MetricsConfig, key: str) -> float:
     value = getattr(cfg, key)
     if not _is_number(value) or not math.isfinite(value):
-        raise ValueError(f"metrics config: {key} must be a finite number, got {value!r}")
+        raise ConfigError(key, f"must be a finite number, got {value!r}")
     return float(value)
 
 
 def _positive(cfg: MetricsConfig, key: str) -> None:
     if _number(cfg, key) <= 0.0:
-        raise ValueError(f"metrics config: {key} must be > 0, got {getattr(cfg, key)!r}")
+        raise ConfigError(key, f"must be > 0, got {getattr(cfg, key)!r}")
 
 
 def _non_negative(cfg: MetricsConfig, key: str) -> None:
     if _number(cfg, key) < 0.0:
-        raise ValueError(f"metrics config: {key} must be >= 0, got {getattr(cfg, key)!r}")
+        raise ConfigError(key, f"must be >= 0, got {getattr(cfg, key)!r}")
 
 
 def _fraction(cfg: MetricsConfig, key: str) -> None:
     if not 0.0 < _number(cfg, key) < 1.0:
-        raise ValueError(
-            f"metrics config: {key} must be a fraction in (0, 1), got {getattr(cfg, key)!r}"
-        )
+        raise ConfigError(key, f"must be a fraction in (0, 1), got {getattr(cfg, key)!r}")
 
 
 def _optional_positive(cfg: MetricsConfig, key: str) -> None:

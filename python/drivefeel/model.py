@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import tomllib
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from drivefeel import _core
+from drivefeel.metrics import ConfigError, MetricsConfig
 from drivefeel.result import Result
 
 if TYPE_CHECKING:
@@ -17,11 +19,18 @@ class Model:
     """A compiled model, ready to simulate. Immutable: `simulate()` may be called any number of
     times (also from several threads; the simulation runs without holding the GIL)."""
 
-    __slots__ = ("_inner", "_path")
+    __slots__ = ("_inner", "_metrics", "_path")
 
-    def __init__(self, inner: _core.Model, path: Path | None) -> None:
+    def __init__(self, inner: _core.Model, path: Path | None, text: str | None = None) -> None:
         self._inner = inner
         self._path = path
+        self._metrics = _metrics_config(inner, text)
+
+    @property
+    def metrics_config(self) -> MetricsConfig | None:
+        """An experiment's `[metrics]` table (checked when the file was loaded; defaults for
+        what it leaves out), or None for a plain model file."""
+        return self._metrics
 
     @property
     def name(self) -> str:
@@ -41,13 +50,16 @@ class Model:
         stop_time: float | None = None,
         output_interval: float | None = None,
         energy_audit: bool | None = None,
+        max_output_mb: float | None = None,
     ) -> Result:
         """Run the model from its start to its stop time.
 
         The keyword arguments override the model file's `[simulation]` settings for this run
-        only; None keeps the file's value. Raises `drivefeel.SimulationError` when the
-        integration or the event iteration fails, and `drivefeel.ModelError` for an invalid
-        override (naming it as the key).
+        only; None keeps the file's value. `max_output_mb` bounds the result's memory (MB,
+        estimated from the output grid before the run; default 2048). Raises
+        `drivefeel.SimulationError` when the integration or the event iteration fails, and
+        `drivefeel.ModelError` for an invalid override (naming it as the key) or a result
+        larger than `max_output_mb`.
         """
         raw = self._inner.simulate(
             rtol=rtol,
@@ -55,8 +67,11 @@ class Model:
             stop_time=stop_time,
             output_interval=output_interval,
             energy_audit=energy_audit,
+            max_output_mb=max_output_mb,
         )
-        return Result(raw, model_name=self.name, file=self._inner.file)
+        return Result(
+            raw, model_name=self.name, file=self._inner.file, metrics_config=self._metrics
+        )
 
     def linearize(self, t: float | None = None) -> Linearization:
         """The model linearized about an operating point: the state matrix ``A`` of
@@ -92,9 +107,41 @@ def load(path: str | os.PathLike[str]) -> Model:
     file cannot be read, is not valid TOML or does not describe a valid model.
     """
     p = Path(path)
-    return Model(_core.Model.load(p), p)
+    inner = _core.Model.load(p)
+    # the core read the file already (and refused what is not a model file): it is text
+    return Model(inner, p, p.read_text(encoding="utf-8") if inner.is_experiment else None)
 
 
 def loads(text: str, file: str = "<string>") -> Model:
     """Compile a model from TOML text; `file` names it in error messages."""
-    return Model(_core.Model.from_str(text, file), None)
+    return Model(_core.Model.from_str(text, file), None, text)
+
+
+def _metrics_config(inner: _core.Model, text: str | None) -> MetricsConfig | None:
+    """The experiment's `[metrics]` table, checked now (before any simulation) with the error
+    every other table gives: file, line, key."""
+    if text is None or not inner.is_experiment:
+        return None
+    table: dict[str, Any] = tomllib.loads(text).get("metrics", {})
+    try:
+        return MetricsConfig.from_dict(table)
+    except ConfigError as e:
+        table_line, lines = inner.metrics_lines or (None, {})
+        raise _model_error(
+            inner.file, lines.get(e.key, table_line), f"metrics.{e.key}", e.problem
+        ) from None
+
+
+def _model_error(file: str | None, line: int | None, key: str, message: str) -> _core.ModelError:
+    """A ModelError shaped like the core's: 'FILE:LINE: model error (key 'K'): MESSAGE'."""
+    where = f"{file}:{line}: " if file is not None and line is not None else ""
+    err = _core.ModelError(f"{where}model error (key '{key}'): {message}")
+    for attr, value in (
+        ("file", file),
+        ("line", line),
+        ("key", key),
+        ("kind", "model"),
+        ("message", message),
+    ):
+        setattr(err, attr, value)
+    return err

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import difflib
 import os
 from collections.abc import Iterator, Mapping, Sequence
@@ -12,9 +11,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from drivefeel import _core
+
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
+
+    from drivefeel.metrics import MetricsConfig
 
 Column = npt.NDArray[np.float64]
 
@@ -27,13 +30,24 @@ class Result(Mapping[str, Column]):
     The arrays are the buffers the simulator filled, handed over without a copy.
     """
 
-    __slots__ = ("_columns", "_energy", "_events", "_file", "_model_name", "_names", "_stats")
+    __slots__ = (
+        "_columns",
+        "_energy",
+        "_events",
+        "_file",
+        "_metrics_config",
+        "_model_name",
+        "_names",
+        "_stats",
+        "_warnings",
+    )
 
     def __init__(
         self,
         raw: Mapping[str, Any],
         model_name: str | None = None,
         file: str | None = None,
+        metrics_config: MetricsConfig | None = None,
     ) -> None:
         self._names: tuple[str, ...] = tuple(raw["names"])
         columns: Mapping[str, Column] = raw["columns"]
@@ -43,8 +57,10 @@ class Result(Mapping[str, Column]):
         }
         self._energy: dict[str, float] = dict(raw["energy"])
         self._events: list[dict[str, Any]] = [dict(e) for e in raw["events"]]
+        self._warnings: list[str] = list(raw.get("warnings", []))
         self._model_name = model_name
         self._file = file
+        self._metrics_config = metrics_config
 
     # Mapping interface ---------------------------------------------------------------------
 
@@ -104,6 +120,27 @@ class Result(Mapping[str, Column]):
         return [dict(e) for e in self._events]
 
     @property
+    def warnings(self) -> list[str]:
+        """What makes the result doubtful without failing the run, one sentence each (an
+        energy audit whose relative residual exceeds 1e-3). Empty for a sound run."""
+        return list(self._warnings)
+
+    @property
+    def metrics_config(self) -> MetricsConfig | None:
+        """The `[metrics]` table of the experiment this result came from (None for a plain
+        model file)."""
+        return self._metrics_config
+
+    def metrics(self, config: MetricsConfig | None = None) -> dict[str, Any]:
+        """The driveability metrics of this result (docs/metrics.md), computed as
+        `drivefeel run` writes them to metrics.json: with `config`, else the experiment's own
+        `[metrics]` table, else the defaults. Needs the experiment's outputs `chassis.a` and
+        `chassis.v`."""
+        from drivefeel import experiment
+
+        return experiment.compute_metrics(self, config or self._metrics_config)
+
+    @property
     def model_name(self) -> str | None:
         return self._model_name
 
@@ -122,13 +159,10 @@ class Result(Mapping[str, Column]):
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write all columns as CSV: a header of names ("time" first), then one row per output
-        point, each number at full precision in Python's shortest round-trip form (`repr`)."""
+        point, each number at full precision in Python's shortest round-trip form (`repr`).
+        The core writes it in one streaming pass (no Python object per value)."""
         p = Path(path)
-        cols = [map(float.__repr__, self._columns[n].tolist()) for n in self._names]
-        with p.open("w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(self._names)
-            w.writerows(zip(*cols, strict=True))
+        _core.write_csv(p, list(self._names), [self._columns[n] for n in self._names])
         return p
 
     def plot(

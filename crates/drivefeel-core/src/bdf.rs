@@ -103,6 +103,14 @@ pub struct Bdf<'a> {
     wt: Vec<f64>,
     rf: RootFinder,
     stats: SolverStats,
+    /// The state with the largest weighted error at the last failed error test or Newton
+    /// iteration: what a failure is reported against.
+    worst: Option<usize>,
+}
+
+/// The index of the largest `|x_i| wt_i` (the component that dominates [`norm`]).
+fn dominant(x: &[f64], wt: &[f64]) -> Option<usize> {
+    (0..x.len()).max_by(|&i, &j| (x[i] * wt[i]).abs().total_cmp(&(x[j] * wt[j]).abs()))
 }
 
 /// RMS norm of `x` weighted by `wt` (the inverse tolerance scale).
@@ -193,6 +201,7 @@ impl<'a> Bdf<'a> {
             // step ends (as diffsol and CVODE do)
             rf: RootFinder::new(n_roots, n, 1),
             stats: SolverStats::default(),
+            worst: None,
         };
         b.fresh_start(dy0);
         b
@@ -313,6 +322,7 @@ impl<'a> Bdf<'a> {
                 let r = dy_norm / o;
                 let left = (NEWTON_MAXITER - k) as i32;
                 if r >= 1.0 || r.powi(left) / (1.0 - r) * dy_norm > NEWTON_TOL {
+                    self.worst = dominant(&self.dy, &self.wt);
                     return (false, k + 1);
                 }
                 self.eta = r / (1.0 - r);
@@ -326,6 +336,7 @@ impl<'a> Bdf<'a> {
             }
             old_norm = Some(dy_norm);
         }
+        self.worst = dominant(&self.dy, &self.wt);
         (false, NEWTON_MAXITER)
     }
 
@@ -402,6 +413,7 @@ impl<'a> Bdf<'a> {
             let err = self.error_const[k] * norm(&self.corr, &self.wt);
             if err > 1.0 {
                 self.stats.error_test_failures += 1;
+                self.worst = dominant(&self.corr, &self.wt);
                 let f = MIN_FACTOR.max(safety * err.powf(-1.0 / (k as f64 + 1.0)));
                 self.h_abs *= f;
                 self.change_d(f);
@@ -532,6 +544,9 @@ fn next_up(x: f64) -> f64 {
 impl Integrator for Bdf<'_> {
     fn t(&self) -> f64 {
         self.t
+    }
+    fn worst_state(&self) -> Option<usize> {
+        self.worst
     }
     fn state(&self, y: &mut [f64]) {
         y.copy_from_slice(&self.y);

@@ -337,19 +337,15 @@ fn mean_radius(item: &Item) -> Result<f64> {
         return item.positive("R_mean");
     }
     if !annulus {
-        return Err(item
-            .err(
-                None,
-                "missing required parameter 'R_mean' (or 'R_inner' and 'R_outer'), m",
-            )
-            .with_key("R_mean"));
+        return Err(item.missing(
+            "R_mean",
+            "parameter 'R_mean' (or 'R_inner' and 'R_outer'), m",
+        ));
     }
     let ri = item.non_negative_or("R_inner", f64::NAN)?;
     let ro = item.positive("R_outer")?;
     if ri.is_nan() {
-        return Err(item
-            .err(None, "missing required parameter 'R_inner' (a number, m)")
-            .with_key("R_inner"));
+        return Err(item.missing("R_inner", "parameter 'R_inner' (a number, m)"));
     }
     if ri >= ro {
         return Err(item.err(

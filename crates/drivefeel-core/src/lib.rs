@@ -43,6 +43,8 @@ pub struct SimOptions {
     pub stop_time: Option<f64>,
     pub output_interval: Option<f64>,
     pub energy_audit: Option<bool>,
+    /// `[simulation] max_output_mb`: the largest result (MB) a run may hold.
+    pub max_output_mb: Option<f64>,
 }
 
 impl SimOptions {
@@ -85,6 +87,12 @@ impl SimOptions {
         if let Some(b) = self.energy_audit {
             s.energy_audit = b;
         }
+        if let Some(x) = self.max_output_mb {
+            if !(x > 0.0 && x.is_finite()) {
+                return Err(bad("max_output_mb", format!("must be > 0 (MB), found {x}")));
+            }
+            s.max_output_mb = x;
+        }
         if (s.stop_time - s.start_time) / s.output_interval > 5e7 {
             return Err(bad(
                 "output_interval",
@@ -104,7 +112,7 @@ pub struct Model {
 impl Model {
     /// Read and compile a model file.
     pub fn from_file(path: &Path) -> Result<Model> {
-        let src = std::fs::read_to_string(path).map_err(|e| {
+        let src = spec::read_model_file(path).map_err(|e| {
             Error::new(ErrorKind::Parse, format!("cannot read file: {e}"))
                 .with_file(&path.display().to_string())
         })?;
@@ -121,6 +129,16 @@ impl Model {
 
     pub fn name(&self) -> &str {
         &self.compiled.name
+    }
+
+    /// Whether the file is an experiment (`[experiment] vehicle = ...`).
+    pub fn is_experiment(&self) -> bool {
+        self.compiled.experiment
+    }
+
+    /// An experiment's `[metrics]` table: its line and the line of each key (None without one).
+    pub fn metrics_lines(&self) -> Option<&(usize, Vec<(String, usize)>)> {
+        self.compiled.metrics_lines.as_ref()
     }
 
     pub fn settings(&self) -> &model::Settings {

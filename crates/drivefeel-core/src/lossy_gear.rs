@@ -146,13 +146,9 @@ fn is_ideal(cols: &[Table1D; 4]) -> bool {
 /// `Gearbox`: ratio and loss rows of the selected gear from `ratios` and `lossMap` rows
 /// `[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2]`.
 fn gearbox_choice(item: &Item) -> Result<(f64, Option<Vec<Vec<f64>>>)> {
-    let ratios = item.opt_f64_list("ratios")?.ok_or_else(|| {
-        item.err(
-            None,
-            "missing required parameter 'ratios' (an array of numbers)",
-        )
-        .with_key("ratios")
-    })?;
+    let ratios = item
+        .opt_f64_list("ratios")?
+        .ok_or_else(|| item.missing("ratios", "parameter 'ratios' (an array of numbers)"))?;
     if ratios.is_empty() || ratios.contains(&0.0) {
         return Err(item.err(
             Some("ratios"),

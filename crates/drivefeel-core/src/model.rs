@@ -22,7 +22,14 @@ pub struct Settings {
     pub energy_audit: bool,
     pub max_steps: usize,
     pub method: Method,
+    /// The largest result a run may hold in memory (MB of 8-byte samples, estimated from the
+    /// output grid before the run): beyond it the run is refused, not started.
+    pub max_output_mb: f64,
 }
+
+/// Default of `[simulation] max_output_mb`: 2 GB of result columns (a quarter of a billion
+/// samples), far beyond what a launch needs and well inside a workstation's memory.
+pub const MAX_OUTPUT_MB: f64 = 2048.0;
 
 /// The integration method (`[simulation] method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,7 +38,8 @@ pub enum Method {
     /// Jacobian, banded LU): the default, for every model.
     Bdf,
     /// diffsol's BDF (`integrator.rs`, dense Jacobian and LU): the reference the project's
-    /// BDF was checked against.
+    /// BDF was checked against. Only with the cargo feature `diffsol`.
+    #[cfg(feature = "diffsol")]
     DiffsolBdf,
     /// Dormand-Prince 5(4) explicit Runge-Kutta (`dopri.rs`): for non-stiff models only.
     Dopri5,
@@ -46,6 +54,11 @@ pub struct Compiled {
     /// between threads: the system holds its rhs workspace in a `RefCell`).
     pub system: std::sync::Mutex<System>,
     pub u0: Vec<f64>,
+    /// An experiment's `[metrics]` table, which the Python layer reads and checks: the line of
+    /// the table and of each key, so that its errors name them like every other table's.
+    pub metrics_lines: Option<(usize, Vec<(String, usize)>)>,
+    /// Whether the file is an experiment (`[experiment] vehicle = ...`).
+    pub experiment: bool,
 }
 
 const SECTIONS: &[&str] = &["model", "simulation", "network", "element", "signal"];
@@ -172,6 +185,18 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
             .with_key(k));
         }
     }
+    let experiment = exp.is_some();
+    let metrics_lines = match exp {
+        Some(_) => section(&doc, "metrics", file)?.map(|m| {
+            let keys = m
+                .entries()
+                .iter()
+                .map(|(k, l, _)| (k.clone(), *l))
+                .collect();
+            (m.line, keys)
+        }),
+        None => None,
+    };
     let (name, description) = match section(&doc, "model", file)? {
         Some(m) => {
             let n = m.opt_str("name")?.unwrap_or_default();
@@ -323,12 +348,16 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         outputs_req
     };
     for o in want {
-        let src = resolve_output(&o, &els, &frs, &gears, &sigs, &mut probes).map_err(|m| {
+        let at_outputs = |m: String| {
             Error::model(m)
                 .with_file(file)
                 .with_line(outputs_line)
                 .with_key("outputs")
-        })?;
+        };
+        if outputs.iter().any(|(n, _)| *n == o) {
+            return Err(at_outputs(format!("'{o}' is listed twice")));
+        }
+        let src = resolve_output(&o, &els, &frs, &gears, &sigs, &mut probes).map_err(at_outputs)?;
         outputs.push((o, src));
     }
     let mut system = System::new(SystemParts {
@@ -351,6 +380,8 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         settings,
         system: std::sync::Mutex::new(system),
         u0,
+        metrics_lines,
+        experiment,
     })
 }
 
@@ -432,6 +463,7 @@ fn parse_settings(sim: &Item) -> Result<Settings> {
             return Err(sim.err(Some(k), format!("must be in (0, 1), found {v}")));
         }
     }
+    let max_output_mb = sim.positive_or("max_output_mb", MAX_OUTPUT_MB)?;
     let max_steps = sim.f64_or("max_steps", 1e6)?;
     if max_steps < 1.0 {
         return Err(sim.err(Some("max_steps"), "must be >= 1"));
@@ -439,7 +471,16 @@ fn parse_settings(sim: &Item) -> Result<Settings> {
     let method = match sim.opt_str("method")?.as_deref() {
         None | Some("bdf") => Method::Bdf,
         Some("dopri5") => Method::Dopri5,
+        #[cfg(feature = "diffsol")]
         Some("diffsol_bdf") => Method::DiffsolBdf,
+        #[cfg(not(feature = "diffsol"))]
+        Some("diffsol_bdf") => {
+            const NOT_BUILT: &str = "\"diffsol_bdf\" (diffsol's BDF, the reference solver of the \
+                tests) is not in this build of drivefeel: build it with the cargo feature \
+                `diffsol` (`maturin develop --release --features drivefeel-core/diffsol`; cargo: \
+                `--features drivefeel-core/diffsol`), or use \"bdf\", the default";
+            return Err(sim.err(Some("method"), NOT_BUILT));
+        }
         Some(m) => {
             return Err(sim.err(
                 Some("method"),
@@ -456,6 +497,7 @@ fn parse_settings(sim: &Item) -> Result<Settings> {
         atol,
         energy_audit: sim.opt_bool("energy_audit")?.unwrap_or(true),
         max_steps: max_steps as usize,
+        max_output_mb,
     })
 }
 
@@ -507,19 +549,80 @@ fn initial_speeds(
     n: usize,
     file: &str,
 ) -> Result<Vec<f64>> {
-    let mut rows: Vec<(DVector<f64>, f64, bool, &str, &str)> = meshes
+    // sparse rows: (nonzeros, value, given, element, key)
+    type SpeedRow<'a> = (Vec<(usize, f64)>, f64, bool, &'a str, &'a str);
+    let sparse = |r: &DVector<f64>| -> Vec<(usize, f64)> {
+        r.iter()
+            .enumerate()
+            .filter(|(_, c)| **c != 0.0)
+            .map(|(i, c)| (i, *c))
+            .collect()
+    };
+    let mut rows: Vec<SpeedRow> = meshes
         .iter()
-        .map(|(name, r)| (r.clone(), 0.0, true, *name, "ratio"))
+        .map(|(name, r)| (sparse(r), 0.0, true, *name, "ratio"))
         .collect();
     for e in els {
         for (row, v, given) in e.initial_speeds() {
-            rows.push((row.to_dense(n), v, given, e.name(), e.speed_key()));
+            let nz = row
+                .idx
+                .iter()
+                .copied()
+                .zip(row.val.iter().copied())
+                .collect();
+            rows.push((nz, v, given, e.name(), e.speed_key()));
         }
     }
     rows.sort_by_key(|r| !r.2);
+    // Speeds that no row links are independent: solve each group of linked speeds on its own
+    // (the same arithmetic as one dense solve, where the other groups only add zeros; loading
+    // then grows with the groups' sizes, not with the cube of the model's).
+    let groups = crate::network::connected_groups(n, rows.iter().map(|r| r.0.iter().map(|x| x.0)));
+    let mut u = vec![0.0; n];
+    for cols in &groups {
+        let local = |j: usize| cols.binary_search(&j).ok();
+        let mine: Vec<&SpeedRow> = rows
+            .iter()
+            .filter(|r| r.0.first().is_some_and(|&(j, _)| local(j).is_some()))
+            .collect();
+        let dense = |r: &SpeedRow| {
+            let mut v = DVector::zeros(cols.len());
+            for &(j, c) in &r.0 {
+                v[local(j).expect("a row's speeds are in one group")] = c;
+            }
+            v
+        };
+        let ug = solve_speed_group(&mine.iter().map(|r| (dense(r), r.1)).collect::<Vec<_>>());
+        for (k, &j) in cols.iter().enumerate() {
+            u[j] = ug[k];
+        }
+    }
+    for (r, v, given, name, key) in &rows {
+        if *given {
+            let got: f64 = r.iter().map(|&(j, c)| c * u[j]).sum();
+            if (got - v).abs() > 1e-9 * (1.0 + v.abs()) {
+                let first = rows.iter().find(|x| x.2).map(|x| x.3).unwrap_or("?");
+                return Err(Error::model(format!(
+                    "inconsistent initial speeds: '{name}' is given {v} but the constraints and the speeds given to the other \
+                     bodies (first: '{first}') imply {got}; give the speed of one body per rigid group"
+                ))
+                .with_file(file)
+                .with_element(name)
+                .with_key(key));
+            }
+        }
+    }
+    Ok(u)
+}
+
+/// The speeds of one group from its rows `(row, value)`, given rows first: the rows that are
+/// independent (Gram-Schmidt, in order) are solved exactly; the rest are checked by the
+/// caller.
+fn solve_speed_group(rows: &[(DVector<f64>, f64)]) -> DVector<f64> {
+    let n = rows.first().map_or(0, |r| r.0.len());
     let mut basis: Vec<DVector<f64>> = Vec::new();
     let mut chosen: Vec<usize> = Vec::new();
-    for (i, (r, _, _, _, _)) in rows.iter().enumerate() {
+    for (i, (r, _)) in rows.iter().enumerate() {
         let mut q = r.clone();
         for b in &basis {
             let c = b.dot(&q);
@@ -540,7 +643,7 @@ fn initial_speeds(
         a.set_row(k, &rows[i].0.transpose());
         b[k] = rows[i].1;
     }
-    let u = if chosen.len() == n {
+    if chosen.len() == n {
         a.lu().solve(&b).unwrap_or_else(|| DVector::zeros(n))
     } else {
         // fewer bodies than DOFs cannot happen with a positive definite mass matrix; keep
@@ -548,23 +651,7 @@ fn initial_speeds(
         a.svd(true, true)
             .solve(&b, 1e-12)
             .unwrap_or_else(|_| DVector::zeros(n))
-    };
-    for (r, v, given, name, key) in &rows {
-        if *given {
-            let got = r.dot(&u);
-            if (got - v).abs() > 1e-9 * (1.0 + v.abs()) {
-                let first = rows.iter().find(|x| x.2).map(|x| x.3).unwrap_or("?");
-                return Err(Error::model(format!(
-                    "inconsistent initial speeds: '{name}' is given {v} but the constraints and the speeds given to the other \
-                     bodies (first: '{first}') imply {got}; give the speed of one body per rigid group"
-                ))
-                .with_file(file)
-                .with_element(name)
-                .with_key(key));
-            }
-        }
     }
-    Ok(u.iter().copied().collect())
 }
 
 fn default_outputs(

@@ -140,7 +140,9 @@ pub struct Network {
     /// The independent velocities that rows were taken over since the last
     /// [`Network::take_touched`]: what an element reads and loads (the structure of the
     /// Jacobian, recorded while the element binds).
-    touched: std::cell::RefCell<Vec<bool>>,
+    touched: std::cell::RefCell<Vec<usize>>,
+    /// The nonzeros of each node's row of `T` (what [`Network::row`] hands out).
+    trows: Vec<Vec<(usize, f64)>>,
 }
 
 impl NetBuilder {
@@ -331,40 +333,33 @@ impl NetBuilder {
         }
         let ground_root = self.find(0);
         let mut node_of = vec![None; self.flanges.len()];
-        let mut roots: Vec<usize> = Vec::new();
+        // node numbers in the order of each node's first flange
+        let mut node_of_root = vec![usize::MAX; self.flanges.len()];
+        let mut nn = 0;
         for (i, slot) in node_of.iter_mut().enumerate() {
             let r = self.find(i);
             if r == ground_root {
                 continue;
             }
-            let k = match roots.iter().position(|&x| x == r) {
-                Some(k) => k,
-                None => {
-                    roots.push(r);
-                    roots.len() - 1
-                }
-            };
-            *slot = Some(k);
+            if node_of_root[r] == usize::MAX {
+                node_of_root[r] = nn;
+                nn += 1;
+            }
+            *slot = Some(node_of_root[r]);
         }
-        let nn = roots.len();
         let mut m = vec![0.0; nn];
         for (f, mass, _) in &self.masses {
             if let Some(k) = node_of[f.0] {
                 m[k] += mass;
             }
         }
-        let node_names: Vec<String> = (0..nn)
-            .map(|k| {
-                let mut els: Vec<String> = Vec::new();
-                for (i, f) in self.flanges.iter().enumerate() {
-                    if node_of[i] == Some(k) {
-                        let s = format!("{}.{}", f.element, f.name);
-                        els.push(s);
-                    }
-                }
-                els.join(" = ")
-            })
-            .collect();
+        let mut node_flanges: Vec<Vec<String>> = vec![Vec::new(); nn];
+        for (f, k) in self.flanges.iter().zip(&node_of) {
+            if let Some(k) = k {
+                node_flanges[*k].push(format!("{}.{}", f.element, f.name));
+            }
+        }
+        let node_names: Vec<String> = node_flanges.iter().map(|v| v.join(" = ")).collect();
         let mut c = DMatrix::<f64>::zeros(self.constraints.len(), nn);
         for (r, con) in self.constraints.iter().enumerate() {
             for (f, coeff) in &con.terms {
@@ -381,39 +376,37 @@ impl NetBuilder {
             )
             .with_file(&self.file));
         }
-        let mut mn = DMatrix::from_diagonal(&DVector::from_vec(m.clone()));
-        for (a, b, mab) in &self.coupled {
-            if let (Some(ka), Some(kb)) = (node_of[a.0], node_of[b.0]) {
-                mn[(ka, kb)] += mab;
-                mn[(kb, ka)] += mab;
-            }
-        }
-        let mass = t.transpose() * mn * &t;
-        let dof_names: Vec<String> = (0..n)
-            .map(|j| {
-                let k = (0..nn).find(|&k| {
-                    t[(k, j)] == 1.0 && t.row(k).iter().filter(|x| **x != 0.0).count() == 1
-                });
-                k.map(|k| node_names[k].clone())
-                    .unwrap_or_else(|| format!("dof{j}"))
+        // T is sparse (a node's velocity is one DOF, or a few through a constraint): its rows'
+        // nonzeros give M = T' diag(m) T (+ the coupled masses) in O(nonzeros), and M's
+        // independent blocks are factorized one by one
+        let trows: Vec<Vec<(usize, f64)>> = (0..nn)
+            .map(|k| {
+                (0..n)
+                    .filter(|&j| t[(k, j)] != 0.0)
+                    .map(|j| (j, t[(k, j)]))
+                    .collect()
             })
             .collect();
-        let chol = mass.clone().cholesky();
-        let Some(chol) = chol.filter(|c| {
-            let d = c.l().diagonal();
-            let dmax = d.iter().fold(0.0f64, |m, x| m.max(*x));
-            d.iter().all(|x| *x > 1e-9 * dmax)
-        }) else {
+        let mut pairs: Vec<(usize, usize, f64)> = (0..nn).map(|k| (k, k, m[k])).collect();
+        for (a, b, mab) in &self.coupled {
+            if let (Some(ka), Some(kb)) = (node_of[a.0], node_of[b.0]) {
+                pairs.push((ka, kb, *mab));
+                pairs.push((kb, ka, *mab));
+            }
+        }
+        let mass = reduced_mass(&trows, &pairs, n);
+        let dof_names = dof_names(&trows, &node_names, n);
+        let Some(mass_inv) = block_inverse(&mass, &trows, &pairs) else {
             return Err(self.massless_error(&t, &m, &node_of, &mass));
         };
-        let mass_inv = chol.inverse();
         Ok(Network {
             node_of,
             t,
             mass,
             mass_inv,
             dof_names,
-            touched: std::cell::RefCell::new(vec![false; n]),
+            touched: std::cell::RefCell::new(Vec::new()),
+            trows,
         })
     }
 
@@ -542,25 +535,150 @@ impl Network {
             return Row::default();
         };
         let mut row = Row::default();
-        let mut touched = self.touched.borrow_mut();
-        for j in 0..self.t.ncols() {
-            let x = self.t[(k, j)];
-            if x != 0.0 {
-                row.idx.push(j);
-                row.val.push(x);
-                touched[j] = true;
-            }
+        for &(j, x) in &self.trows[k] {
+            row.idx.push(j);
+            row.val.push(x);
         }
+        self.touched.borrow_mut().extend(&row.idx);
         row
     }
 
     /// The independent velocities touched by rows since the last call, in increasing order.
     pub fn take_touched(&self) -> Vec<usize> {
-        let mut touched = self.touched.borrow_mut();
-        let idx = (0..touched.len()).filter(|&j| touched[j]).collect();
-        touched.fill(false);
+        let mut idx = std::mem::take(&mut *self.touched.borrow_mut());
+        idx.sort_unstable();
+        idx.dedup();
         idx
     }
+}
+
+/// `M = T' mn T` from the nonzeros of T's rows and the entries `(k, l, mn_kl)` of the node
+/// mass matrix, summed for `i <= j` and mirrored (exactly symmetric).
+fn reduced_mass(
+    trows: &[Vec<(usize, f64)>],
+    pairs: &[(usize, usize, f64)],
+    n: usize,
+) -> DMatrix<f64> {
+    let mut mass = DMatrix::<f64>::zeros(n, n);
+    for &(k, l, mkl) in pairs {
+        if mkl == 0.0 {
+            continue;
+        }
+        for &(i, a) in &trows[k] {
+            for &(j, b) in &trows[l] {
+                if i <= j {
+                    mass[(i, j)] += a * mkl * b;
+                }
+            }
+        }
+    }
+    for j in 0..n {
+        for i in 0..j {
+            mass[(j, i)] = mass[(i, j)];
+        }
+    }
+    mass
+}
+
+/// A readable name per DOF: the flanges of the first node that is that DOF alone.
+fn dof_names(trows: &[Vec<(usize, f64)>], node_names: &[String], n: usize) -> Vec<String> {
+    let mut names: Vec<Option<&String>> = vec![None; n];
+    for (row, name) in trows.iter().zip(node_names) {
+        if let [(j, c)] = row.as_slice() {
+            if *c == 1.0 && names[*j].is_none() {
+                names[*j] = Some(name);
+            }
+        }
+    }
+    (0..n)
+        .map(|j| names[j].cloned().unwrap_or_else(|| format!("dof{j}")))
+        .collect()
+}
+
+/// `M^-1` block by block: the DOFs that a node or a coupled mass links form one block, and M
+/// has no entry between blocks. Each block's Cholesky factor is the full matrix's (the other
+/// blocks add only zeros). None when a factor's diagonal falls below 1e-9 of the largest:
+/// part of the network moves without inertia.
+fn block_inverse(
+    mass: &DMatrix<f64>,
+    trows: &[Vec<(usize, f64)>],
+    pairs: &[(usize, usize, f64)],
+) -> Option<DMatrix<f64>> {
+    let n = mass.nrows();
+    let sets = pairs
+        .iter()
+        .map(|&(k, l, _)| trows[k].iter().chain(&trows[l]).map(|x| x.0));
+    let groups = connected_groups(n, sets);
+    if groups.iter().map(Vec::len).sum::<usize>() != n {
+        return None;
+    }
+    let mut inv = DMatrix::<f64>::zeros(n, n);
+    let mut diag = Vec::with_capacity(n);
+    let mut blocks = Vec::with_capacity(groups.len());
+    for cols in &groups {
+        let b = DMatrix::from_fn(cols.len(), cols.len(), |r, c| mass[(cols[r], cols[c])]);
+        let chol = b.cholesky()?;
+        diag.extend(chol.l().diagonal().iter().copied());
+        blocks.push(chol);
+    }
+    let dmax = diag.iter().fold(0.0f64, |m, x| m.max(*x));
+    if !diag.iter().all(|x| *x > 1e-9 * dmax) {
+        return None;
+    }
+    for (cols, chol) in groups.iter().zip(blocks) {
+        let bi = chol.inverse();
+        for (r, &i) in cols.iter().enumerate() {
+            for (c, &j) in cols.iter().enumerate() {
+                inv[(i, j)] = bi[(r, c)];
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// The groups of indices `0..n` that the given sets link (two indices in one set are in one
+/// group, transitively), each sorted, in the order of their smallest index; indices that no
+/// set names are left out.
+pub fn connected_groups<I, S>(n: usize, sets: I) -> Vec<Vec<usize>>
+where
+    I: IntoIterator<Item = S>,
+    S: IntoIterator<Item = usize>,
+{
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let mut named = vec![false; n];
+    for set in sets {
+        let mut first = None;
+        for j in set {
+            named[j] = true;
+            let rj = root(&mut parent, j);
+            match first {
+                None => first = Some(rj),
+                Some(r0) => {
+                    let (a, b) = (r0.min(rj), r0.max(rj));
+                    parent[b] = a;
+                    first = Some(a);
+                }
+            }
+        }
+    }
+    let mut slot = vec![usize::MAX; n];
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (j, _) in named.iter().enumerate().filter(|(_, n)| **n) {
+        let r = root(&mut parent, j);
+        if slot[r] == usize::MAX {
+            slot[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[slot[r]].push(j);
+    }
+    groups
 }
 
 #[cfg(test)]

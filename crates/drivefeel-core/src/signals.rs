@@ -243,7 +243,7 @@ pub fn parse_signal(item: &Item, kind: &str) -> Result<SignalDef> {
         "Table" => {
             let rows = item
                 .opt_rows("table", 2)?
-                .ok_or_else(|| item.err(None, "missing required parameter 'table' ([[t, y], ...])").with_key("table"))?;
+                .ok_or_else(|| item.missing("table", "parameter 'table' ([[t, y], ...])"))?;
             Kind::Table {
                 x: rows.iter().map(|r| r[0]).collect(),
                 y: rows.iter().map(|r| r[1]).collect(),
@@ -252,7 +252,7 @@ pub fn parse_signal(item: &Item, kind: &str) -> Result<SignalDef> {
         "Add" => {
             let names = item
                 .opt_str_list("inputs")?
-                .ok_or_else(|| item.err(None, "missing required key 'inputs' (signal names)").with_key("inputs"))?;
+                .ok_or_else(|| item.missing("inputs", "key 'inputs' (signal names)"))?;
             let gains = item.opt_f64_list("gains")?.unwrap_or_else(|| vec![1.0; names.len()]);
             if gains.len() != names.len() {
                 return Err(item.err(Some("gains"), format!("{} gains for {} inputs", gains.len(), names.len())));

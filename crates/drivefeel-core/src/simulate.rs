@@ -14,9 +14,12 @@ use crate::bdf::Bdf;
 use crate::dopri::Dopri5;
 use crate::error::{Error, Result};
 use crate::hybrid::System;
-use crate::integrator::{self, Integrator, StepOutcome};
+#[cfg(feature = "diffsol")]
+use crate::integrator;
+use crate::integrator::{Integrator, StepOutcome};
 use crate::model::{Method, Settings};
-use crate::result::{EnergyAudit, EventRecord, SimResult};
+use crate::result::{EnergyAudit, EventRecord, SimResult, AUDIT_TOLERANCE};
+#[cfg(feature = "diffsol")]
 use diffsol::{NalgebraMat, OdeBuilder, OdeSolverProblem};
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -24,12 +27,57 @@ use std::rc::Rc;
 struct Recorder {
     columns: Vec<Vec<f64>>,
     row: Vec<f64>,
+    /// The first recorded state that is not finite: its time, the index of the first bad
+    /// component, and the state. (Outputs may be NaN by definition where a ratio is undefined,
+    /// a converter's speed ratio at a standing impeller; a state never may.)
+    bad: Option<(f64, usize, Vec<f64>)>,
 }
 
 impl Recorder {
+    /// Columns for the output grid plus both sides of a few events, reserved up front (no
+    /// regrowth while recording). A grid whose result would exceed `max_output_mb`, or that
+    /// the allocator cannot give, is an error before the run, never an abort during it.
+    fn new(names: &[String], s: &Settings, t0: f64) -> Result<Recorder> {
+        let grid = ((s.stop_time - t0) / s.output_interval).floor() + 1.0;
+        let rows = grid as usize + 64;
+        let mb = rows as f64 * names.len() as f64 * 8.0 / 1e6;
+        let too_large = |why: String| {
+            Error::model(format!(
+                "the result would hold {rows} rows x {} columns = {mb:.0} MB{why}: choose a larger \
+                 output_interval or fewer outputs, or raise max_output_mb ([simulation], \
+                 `drivefeel run --max-output-mb`, `simulate(max_output_mb=...)`)",
+                names.len()
+            ))
+            .with_key("max_output_mb")
+        };
+        if mb > s.max_output_mb {
+            return Err(too_large(format!(
+                ", above max_output_mb = {}",
+                s.max_output_mb
+            )));
+        }
+        let mut columns = Vec::with_capacity(names.len());
+        for _ in names {
+            let mut c = Vec::new();
+            c.try_reserve_exact(rows)
+                .map_err(|_| too_large(", more than this machine can allocate".into()))?;
+            columns.push(c);
+        }
+        Ok(Recorder {
+            columns,
+            row: Vec::with_capacity(names.len()),
+            bad: None,
+        })
+    }
+
     fn push(&mut self, sys: &System, t: f64, y: &[f64]) {
         self.row.clear();
         sys.outputs_at(t, y, &mut self.row);
+        if self.bad.is_none() {
+            if let Some(k) = y.iter().position(|v| !v.is_finite()) {
+                self.bad = Some((t, k, y.to_vec()));
+            }
+        }
         self.columns[0].push(t);
         for (c, v) in self.columns[1..].iter_mut().zip(&self.row) {
             c.push(*v);
@@ -112,6 +160,7 @@ pub fn run_to_end_state(sys0: System, u0: &[f64], s: &Settings) -> Result<(Syste
 }
 
 /// diffsol's problem over the system's closures (`method = "diffsol_bdf"`).
+#[cfg(feature = "diffsol")]
 fn diffsol_problem(
     sys: &Rc<RefCell<System>>,
     y: &[f64],
@@ -163,7 +212,9 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let nq = sys0.n_quad();
     let mut quads = Quads {
         rule: match s.method {
-            Method::Bdf | Method::DiffsolBdf => &GAUSS2,
+            Method::Bdf => &GAUSS2,
+            #[cfg(feature = "diffsol")]
+            Method::DiffsolBdf => &GAUSS2,
             Method::Dopri5 => &GAUSS3,
         },
         ta: t0,
@@ -175,8 +226,10 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let sys = Rc::new(RefCell::new(sys0));
 
     // diffsol's problem is only built when its BDF is asked for; it must outlive the solver
+    #[cfg(feature = "diffsol")]
     let problem;
     let mut integ: Box<dyn Integrator + '_> = match s.method {
+        #[cfg(feature = "diffsol")]
         Method::DiffsolBdf => {
             problem = diffsol_problem(&sys, &y, t0, nroots, s)?;
             Box::new(
@@ -220,12 +273,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let names: Vec<String> = std::iter::once("time".to_string())
         .chain(sys.borrow().outputs.iter().map(|(n, _)| n.clone()))
         .collect();
-    // the grid plus both sides of a few events, reserved up front (no regrowth while recording)
-    let rows = ((s.stop_time - t0) / s.output_interval).min(1e7) as usize + 64;
-    let mut rec = Recorder {
-        columns: (0..names.len()).map(|_| Vec::with_capacity(rows)).collect(),
-        row: Vec::with_capacity(names.len()),
-    };
+    let mut rec = Recorder::new(&names, s, t0)?;
     let mut events = vec![EventRecord {
         time: t0,
         kind: "initial".into(),
@@ -248,8 +296,33 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     let mut fired: Option<usize>;
     let mut steps: usize = 0;
 
-    let fail = |t: f64, msg: String, sys: &System, y: &[f64]| {
-        Error::solver(t, format!("{msg}; state: {}", sys.describe_state(y)))
+    // a failure names the state that dominated the integrator's last failed test, and its
+    // element
+    let fail = |t: f64, msg: String, sys: &System, y: &[f64], worst: Option<usize>| {
+        let owner = worst.map(|i| sys.state_owner(i));
+        let by = match &owner {
+            Some((_, state)) => format!(" (dominated by {state})"),
+            None => String::new(),
+        };
+        let e = Error::solver(t, format!("{msg}{by}; state: {}", sys.describe_state(y)));
+        match owner {
+            Some((Some(el), _)) => e.with_element(&el),
+            _ => e,
+        }
+    };
+
+    // a state that turns non-finite ends the run at once, naming its element
+    let finite = |rec: &mut Recorder, sys: &System| match rec.bad.take() {
+        None => Ok(()),
+        Some((t, k, yb)) => {
+            let (el, state) = sys.state_owner(k);
+            let msg = format!("{state} is not finite ({})", yb[k]);
+            let e = fail(t, msg, sys, &yb, None);
+            Err(match el {
+                Some(el) => e.with_element(&el),
+                None => e,
+            })
+        }
     };
 
     'outer: loop {
@@ -266,29 +339,35 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
         if !immediate {
             integ
                 .set_stop_time(t_stop)
-                .map_err(|e| fail(t_now, e, &sys.borrow(), &y))?;
+                .map_err(|e| fail(t_now, e, &sys.borrow(), &y, None))?;
         }
         loop {
+            finite(&mut rec, &sys.borrow())?;
             steps += 1;
             if steps > s.max_steps {
                 integ.state(&mut ybuf);
-                return Err(fail(
-                    integ.t(),
-                    format!("more than max_steps = {} integration steps", s.max_steps),
-                    &sys.borrow(),
-                    &ybuf,
-                ));
+                let sb = sys.borrow();
+                let worst = integ
+                    .worst_state()
+                    .or_else(|| fastest_rate(&sb, integ.t(), &ybuf, s));
+                let msg = format!("more than max_steps = {} integration steps", s.max_steps);
+                return Err(fail(integ.t(), msg, &sb, &ybuf, worst));
             }
             let outcome = if std::mem::take(&mut immediate) {
                 StepOutcome::Stop
             } else {
                 integ.step().map_err(|e| {
                     integ.state(&mut ybuf);
+                    let sb = sys.borrow();
+                    let worst = integ
+                        .worst_state()
+                        .or_else(|| fastest_rate(&sb, integ.t(), &ybuf, s));
                     fail(
                         integ.t(),
                         format!("integration failed: {e}"),
-                        &sys.borrow(),
+                        &sb,
                         &ybuf,
+                        worst,
                     )
                 })?
             };
@@ -300,13 +379,13 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
                         let tg = grid(k_grid);
                         integ
                             .interpolate(tg, &mut ybuf)
-                            .map_err(|e| fail(tc, e, &sb, &y))?;
+                            .map_err(|e| fail(tc, e, &sb, &y, None))?;
                         rec.push(&sb, tg, &ybuf);
                         k_grid += 1;
                     }
                     quads
                         .advance(&sb, &*integ, tc)
-                        .map_err(|e| fail(tc, e, &sb, &y))?;
+                        .map_err(|e| fail(tc, e, &sb, &y, None))?;
                     continue;
                 }
                 StepOutcome::Root(tr, idx) => {
@@ -327,7 +406,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
                     let tg = grid(k_grid);
                     integ
                         .interpolate(tg, &mut ybuf)
-                        .map_err(|e| fail(t_ev, e, &sb, &y))?;
+                        .map_err(|e| fail(t_ev, e, &sb, &y, None))?;
                     rec.push(&sb, tg, &ybuf);
                     k_grid += 1;
                 }
@@ -336,12 +415,12 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
                 }
                 quads
                     .advance(&sb, &*integ, t_ev)
-                    .map_err(|e| fail(t_ev, e, &sb, &y))?;
+                    .map_err(|e| fail(t_ev, e, &sb, &y, None))?;
             }
             if state_event {
                 integ
                     .move_back(t_ev)
-                    .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
+                    .map_err(|e| fail(t_ev, e, &sys.borrow(), &y, None))?;
             }
             integ.state(&mut y);
             rec.push(&sys.borrow(), t_ev, &y);
@@ -357,6 +436,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
                         "more than 50 events at the same instant (chattering)".into(),
                         &sys.borrow(),
                         &y,
+                        None,
                     ));
                 }
             } else {
@@ -384,7 +464,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
             sys.borrow().rhs(t_ev, &y, &mut dy);
             integ
                 .restart(t_ev, &y, &dy)
-                .map_err(|e| fail(t_ev, e, &sys.borrow(), &y))?;
+                .map_err(|e| fail(t_ev, e, &sys.borrow(), &y, None))?;
             t_restart = t_ev;
             rec.push(&sys.borrow(), t_ev, &y);
             if t_ev >= t_end - 1e-14 * tscale {
@@ -394,6 +474,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
         }
     }
 
+    finite(&mut rec, &sys.borrow())?;
     let sysb = sys.borrow();
     let mut stats = integ.stats();
     stats.time_events = stats_ev.0;
@@ -426,6 +507,17 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
         None => EnergyAudit::default(),
     };
     let end = sysb.clone();
+    let mut warnings = Vec::new();
+    let rel = energy.relative_residual;
+    // a NaN residual fails too
+    if s.energy_audit && (rel.is_nan() || rel > AUDIT_TOLERANCE) {
+        warnings.push(format!(
+            "the energy audit does not close: relative residual {rel:.3e} > {AUDIT_TOLERANCE:e} \
+             (residual {:.6e} J of a throughput of {:.6e} J), so the results are doubtful; \
+             look for parameters so large that the arithmetic loses them",
+            energy.residual, energy.throughput
+        ));
+    }
     Ok((
         SimResult {
             names,
@@ -433,10 +525,23 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
             stats,
             energy,
             events,
+            warnings,
         },
         end,
         y,
     ))
+}
+
+/// The state whose rate is not finite, else the one that changes fastest against its
+/// tolerance: what a failure without a failed error test (a step size that collapses at once)
+/// is reported against.
+fn fastest_rate(sys: &System, t: f64, y: &[f64], s: &Settings) -> Option<usize> {
+    let mut dy = vec![0.0; y.len()];
+    sys.rhs(t, y, &mut dy);
+    let scaled = |i: usize| dy[i].abs() / (s.atol + s.rtol * y[i].abs());
+    dy.iter()
+        .position(|d| !d.is_finite())
+        .or_else(|| (0..y.len()).max_by(|&i, &j| scaled(i).total_cmp(&scaled(j))))
 }
 
 #[cfg(test)]

@@ -103,19 +103,44 @@ fn convert_table(t: &DeTable<'_>, lines: &Lines) -> Vec<(String, usize, SVal)> {
         .collect()
 }
 
+/// The largest model file read (bytes): a model with thousands of elements is well under 1 MiB.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// Read a model file as text: a regular file (a link to one is fine) of at most
+/// [`MAX_FILE_BYTES`], in UTF-8. The error says why in words, for the caller to place.
+pub fn read_model_file(path: &std::path::Path) -> std::result::Result<String, String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".to_string());
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(format!(
+            "larger than {} MiB: not a model file",
+            MAX_FILE_BYTES >> 20
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
+}
+
 /// Parse TOML text into an owned tree; a syntax error names the file and line.
 pub fn parse_document(text: &str, file: &str) -> Result<Vec<(String, usize, SVal)>> {
     let lines = Lines::new(text);
     match DeTable::parse(text) {
         Ok(doc) => Ok(convert_table(doc.get_ref(), &lines)),
         Err(e) => {
-            let mut err = Error::new(
-                ErrorKind::Parse,
-                format!("malformed TOML: {}", e.message().trim()),
-            )
-            .with_file(file);
+            let msg = format!("malformed TOML: {}", e.message().trim());
+            let mut err = Error::new(ErrorKind::Parse, msg).with_file(file);
             if let Some(span) = e.span() {
                 err = err.with_line(lines.line(span.start));
+                // toml says "duplicate key" with its span on the second one: name that key
+                if let (true, Some(k)) = (err.message.ends_with("duplicate key"), text.get(span)) {
+                    err = err.with_key(k.trim().trim_matches('"'));
+                }
             }
             Err(err)
         }
@@ -138,7 +163,9 @@ pub struct Item<'a> {
     pub name: String,
     pub section: &'a str,
     entries: &'a [(String, usize, SVal)],
-    used: RefCell<Vec<&'a str>>,
+    /// Every key an accessor asked for, present or not: an entry is read when its key is here,
+    /// and the rest are the names that a misspelt key is matched against.
+    asked: RefCell<Vec<String>>,
     /// `"tube."` for a sub-item ([`Item::sub`]): error messages name the key `tube.c`.
     prefix: String,
 }
@@ -156,7 +183,7 @@ impl<'a> Item<'a> {
             name: String::new(),
             section,
             entries,
-            used: RefCell::new(Vec::new()),
+            asked: RefCell::new(Vec::new()),
             prefix: String::new(),
         }
     }
@@ -182,7 +209,7 @@ impl<'a> Item<'a> {
             name: self.name.clone(),
             section: k.as_str(),
             entries: t,
-            used: RefCell::new(Vec::new()),
+            asked: RefCell::new(Vec::new()),
             prefix: format!("{}{key}.", self.prefix),
         }))
     }
@@ -198,9 +225,38 @@ impl<'a> Item<'a> {
     }
 
     fn lookup(&self, key: &str) -> Option<&'a (String, usize, SVal)> {
-        let e = self.entries.iter().find(|(k, _, _)| k == key)?;
-        self.used.borrow_mut().push(e.0.as_str());
-        Some(e)
+        let mut asked = self.asked.borrow_mut();
+        if !asked.iter().any(|k| k == key) {
+            asked.push(key.to_string());
+        }
+        self.entries.iter().find(|(k, _, _)| k == key)
+    }
+
+    /// The error for a required key that is absent. A key of the table that no accessor asked
+    /// for and that is one or two edits from `key` is named as the likely misspelling.
+    pub fn missing(&self, key: &str, what: &str) -> Error {
+        let asked = self.asked.borrow();
+        let unread = self
+            .entries
+            .iter()
+            .filter(|(k, _, _)| !asked.iter().any(|a| a == k));
+        let typo = nearest(key, unread.clone().map(|(k, _, _)| k.as_str()))
+            .and_then(|n| unread.clone().find(|(k, _, _)| k == n));
+        let mut msg = format!("missing required {what}");
+        let mut e = match typo {
+            Some((k, line, _)) => {
+                msg.push_str(&format!(
+                    "; found the unknown key '{}{k}' (line {line}): did you mean '{}{key}'?",
+                    self.prefix, self.prefix
+                ));
+                Error::model(msg).with_file(self.file).with_line(*line)
+            }
+            None => Error::model(msg).with_file(self.file).with_line(self.line),
+        };
+        if !self.name.is_empty() {
+            e = e.with_element(&self.name);
+        }
+        e.with_key(&self.key_name(key))
     }
 
     /// An error at this item (its header line), or at `key` if given and present.
@@ -246,13 +302,8 @@ impl<'a> Item<'a> {
     }
 
     pub fn req_f64(&self, key: &str) -> Result<f64> {
-        self.opt_f64(key)?.ok_or_else(|| {
-            self.err(
-                None,
-                format!("missing required parameter '{key}' (a number)"),
-            )
-            .with_key(&self.key_name(key))
-        })
+        self.opt_f64(key)?
+            .ok_or_else(|| self.missing(key, &format!("parameter '{key}' (a number)")))
     }
 
     /// A required number that must be strictly positive (inertias, masses, durations …).
@@ -297,10 +348,8 @@ impl<'a> Item<'a> {
     }
 
     pub fn req_str(&self, key: &str) -> Result<String> {
-        self.opt_str(key)?.ok_or_else(|| {
-            self.err(None, format!("missing required key '{key}' (a string)"))
-                .with_key(&self.key_name(key))
-        })
+        self.opt_str(key)?
+            .ok_or_else(|| self.missing(key, &format!("key '{key}' (a string)")))
     }
 
     pub fn opt_str_list(&self, key: &str) -> Result<Option<Vec<String>>> {
@@ -323,9 +372,14 @@ impl<'a> Item<'a> {
             None => Ok(None),
             Some((_, _, SVal { v: V::Arr(a), .. })) => a
                 .iter()
-                .map(|x| {
-                    x.as_f64()
-                        .ok_or_else(|| self.wrong_type(key, "an array of numbers", x))
+                .enumerate()
+                .map(|(i, x)| match x.as_f64() {
+                    Some(v) if v.is_finite() => Ok(v),
+                    Some(v) => Err(self.err(
+                        Some(key),
+                        format!("entry {} must be a finite number, found {v}", i + 1),
+                    )),
+                    None => Err(self.wrong_type(key, "an array of numbers", x)),
                 })
                 .collect::<Result<Vec<_>>>()
                 .map(Some),
@@ -387,28 +441,98 @@ impl<'a> Item<'a> {
     }
 
     pub fn req_num_or_signal(&self, key: &str) -> Result<NumOrSignal> {
-        self.opt_num_or_signal(key)?.ok_or_else(|| {
-            self.err(
-                None,
-                format!("missing required input '{key}' (a number or a signal name)"),
-            )
-            .with_key(&self.key_name(key))
-        })
+        self.opt_num_or_signal(key)?
+            .ok_or_else(|| self.missing(key, &format!("input '{key}' (a number or a signal name)")))
     }
 
     /// Reject keys that no accessor asked for: a misspelt parameter must not be ignored.
     pub fn finish(&self, also_allowed: &[&str]) -> Result<()> {
-        let used = self.used.borrow();
+        let asked = self.asked.borrow();
         for (k, _, _) in self.entries {
-            if !used.contains(&k.as_str()) && !also_allowed.contains(&k.as_str()) {
+            if !asked.iter().any(|a| a == k) && !also_allowed.contains(&k.as_str()) {
                 let what = if self.name.is_empty() {
                     format!("[{}]", self.section)
                 } else {
                     format!("this {}", self.section)
                 };
-                return Err(self.err(Some(k), format!("unknown key '{k}' for {what}")));
+                let known = asked
+                    .iter()
+                    .map(String::as_str)
+                    .chain(also_allowed.iter().copied());
+                let hint = match nearest(k, known) {
+                    Some(n) => format!("; did you mean '{}{n}'?", self.prefix),
+                    None => String::new(),
+                };
+                return Err(self.err(Some(k), format!("unknown key '{k}' for {what}{hint}")));
             }
         }
         Ok(())
+    }
+}
+
+/// Edit distance between two keys, by characters: insertions, deletions, substitutions and
+/// swaps of two neighbours each count one (the optimal string alignment distance, so that
+/// `paek` is one edit from `peak`).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    // d[i][j]: distance between the first i chars of a and the first j of b
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    d[0] = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut best = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                best = best.min(d[i - 2][j - 2] + 1);
+            }
+            d[i][j] = best;
+        }
+    }
+    d[a.len()][b.len()]
+}
+
+/// The candidate closest to `word` if it is near enough to be a likely misspelling: at most a
+/// third of the word's characters (and at least one) edited. Words under three characters get
+/// no suggestion (`c` and `d` are one edit apart and unrelated).
+pub fn nearest<'c>(word: &str, candidates: impl IntoIterator<Item = &'c str>) -> Option<&'c str> {
+    let n = word.chars().count();
+    if n < 3 {
+        return None;
+    }
+    let limit = (n / 3).max(1);
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(word, c), c))
+        .filter(|(d, _)| *d <= limit)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{edit_distance, nearest};
+
+    #[test]
+    fn edit_distance_counts_swaps_as_one() {
+        assert_eq!(edit_distance("peak", "peak"), 0);
+        assert_eq!(edit_distance("paek", "peak"), 1);
+        assert_eq!(edit_distance("stop_tme", "stop_time"), 1);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+    }
+
+    #[test]
+    fn nearest_suggests_only_close_names() {
+        let known = ["peak", "fn_max", "mu_pos", "stop_time"];
+        assert_eq!(nearest("paek", known), Some("peak"));
+        assert_eq!(nearest("stop_tme", known), Some("stop_time"));
+        assert_eq!(nearest("zzzzzz", known), None);
+        // two letters: nothing is suggested (c and d are one edit apart)
+        assert_eq!(nearest("c", ["d"]), None);
     }
 }

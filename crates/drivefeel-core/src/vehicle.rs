@@ -174,13 +174,21 @@ pub fn expand(exp: &Entries, exp_file: &str) -> Result<Expansion> {
     ex.finish(&[])?;
     let base = Path::new(exp_file).parent().unwrap_or(Path::new(""));
     let vfile = base.join(&vpath).display().to_string();
-    let src = std::fs::read_to_string(&vfile).map_err(|e| {
+    let src = crate::spec::read_model_file(Path::new(&vfile)).map_err(|e| {
         ex.err(
             Some("vehicle"),
             format!("cannot read vehicle file '{vfile}': {e}"),
         )
     })?;
-    let vdoc = parse_document(&src, &vfile)?;
+    // a syntax error is the vehicle file's, at its line; say which key named that file
+    let named_at = format!("{exp_file}:{}", line_of(&ex, "vehicle"));
+    let vdoc = parse_document(&src, &vfile).map_err(|mut e| {
+        e.message = format!(
+            "{} (the vehicle file named by 'vehicle' at {named_at})",
+            e.message
+        );
+        e
+    })?;
     let mut b = Builder {
         speeds: vec![],
         file: vfile.clone(),

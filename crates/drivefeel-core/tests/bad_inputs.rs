@@ -663,14 +663,15 @@ fn shaft_bad_part_keys() {
         Some("tube.material"),
         "unknown material 'wood'",
     );
+    // reported at the misspelt table, which it names as the likely match
     let src = SHAFT.replace("\n[element.tube]\n", "\n[element.tub]\n");
     let e = fail(&src);
     check(
         &e,
-        line_of(&src, "name = \"s\"") - 2,
+        line_of(&src, "[element.tub]"),
         Some("s"),
         Some("tube"),
-        "missing required table 'tube'",
+        "missing required table 'tube' (e.g. tube = { model = \"linear\", c = 5000.0 }); found the unknown key 'tub'",
     );
 }
 
@@ -856,4 +857,26 @@ fn wet_clutch_unknown_model_and_missing_temperature() {
         Some("temperature"),
         "missing required input 'temperature'",
     );
+}
+
+/// Without the cargo feature `diffsol` (the default, what users install) the reference solver
+/// is not compiled in: asking for it is a model error that says how to get it.
+#[cfg(not(feature = "diffsol"))]
+#[test]
+fn diffsol_bdf_without_the_feature() {
+    let src = BASE.replace(
+        "output_interval = 0.01",
+        "output_interval = 0.01\nmethod = \"diffsol_bdf\"",
+    );
+    let e = fail(&src);
+    assert_eq!(e.kind, ErrorKind::Model);
+    check(
+        &e,
+        line_of(&src, "method = "),
+        None,
+        Some("method"),
+        "not in this build",
+    );
+    let msg = e.to_string();
+    assert!(msg.contains("--features drivefeel-core/diffsol"), "{msg}");
 }

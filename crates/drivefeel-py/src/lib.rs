@@ -15,7 +15,7 @@ use std::panic::{self, AssertUnwindSafe};
 use std::path::PathBuf;
 
 use drivefeel_core as dfc;
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -181,6 +181,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: dfc::SimResult) -> PyResult<Bound<'py
         events.append(d)?;
     }
     out.set_item("events", events)?;
+    out.set_item("warnings", r.warnings)?;
     let columns = PyDict::new(py);
     for (name, col) in r.names.iter().zip(r.columns) {
         columns.set_item(name, col.into_pyarray(py))?;
@@ -238,13 +239,29 @@ impl PyModel {
         self.file.as_deref()
     }
 
+    /// Whether the file is an experiment (`[experiment] vehicle = ...`).
+    #[getter]
+    fn is_experiment(&self) -> bool {
+        self.inner.is_experiment()
+    }
+
+    /// For an experiment file with a `[metrics]` table: (line of the table, {key: line}), for
+    /// the Python layer's errors about that table; None otherwise.
+    #[getter]
+    fn metrics_lines(&self) -> Option<(usize, std::collections::HashMap<String, usize>)> {
+        self.inner
+            .metrics_lines()
+            .map(|(line, keys)| (*line, keys.iter().cloned().collect()))
+    }
+
     /// Run the model from its start to its stop time. The keyword arguments override the model
     /// file's settings for this run (None keeps the file's value). Returns a dict with `names`
     /// (list, "time" first), `columns` (dict name -> 1-D float64 array, in `names` order),
     /// `stats` and `energy` (dicts name -> float) and `events` (list of dicts with time, kind,
     /// description). Raises SimulationError, or ModelError for an invalid override.
     #[pyo3(signature = (*, rtol = None, atol = None, stop_time = None, output_interval = None,
-                        energy_audit = None))]
+                        energy_audit = None, max_output_mb = None))]
+    #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(
         &self,
         py: Python<'py>,
@@ -253,6 +270,7 @@ impl PyModel {
         stop_time: Option<f64>,
         output_interval: Option<f64>,
         energy_audit: Option<bool>,
+        max_output_mb: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
         // `..Default` keeps this compiling when the core adds options.
         #[allow(clippy::needless_update)]
@@ -262,6 +280,7 @@ impl PyModel {
             stop_time,
             output_interval,
             energy_audit,
+            max_output_mb,
             ..Default::default()
         };
         let file = self.file.as_deref();
@@ -422,12 +441,51 @@ fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
     )
 }
 
+/// Write result columns as CSV to `path` (the header `names`, one row per sample, every number
+/// in Python's `repr` form), with the GIL released and without a Python object per value.
+/// Raises OSError when the file cannot be written, ValueError for columns of unequal length.
+#[pyfunction]
+fn write_csv(
+    py: Python<'_>,
+    path: PathBuf,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+) -> PyResult<()> {
+    if names.len() != columns.len() {
+        return Err(PyValueError::new_err(format!(
+            "{} names for {} columns",
+            names.len(),
+            columns.len()
+        )));
+    }
+    let slices = columns
+        .iter()
+        .map(|c| c.as_slice())
+        .collect::<Result<Vec<&[f64]>, _>>()
+        .map_err(|e| PyValueError::new_err(format!("a column is not contiguous: {e}")))?;
+    if let Some(n) = slices.iter().position(|c| c.len() != slices[0].len()) {
+        return Err(PyValueError::new_err(format!(
+            "column '{}' has {} rows, '{}' has {}",
+            names[n],
+            slices[n].len(),
+            names[0],
+            slices[0].len()
+        )));
+    }
+    py.detach(|| {
+        let file = std::fs::File::create(&path)?;
+        dfc::result::write_csv(file, &names, &slices)
+    })
+    .map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", path.display())))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<PyModel>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(converter_steady, m)?)?;
+    m.add_function(wrap_pyfunction!(write_csv, m)?)?;
     for ty in [
         py.get_type::<ModelError>(),
         py.get_type::<SimulationError>(),

@@ -176,12 +176,7 @@ pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Compliance> {
             }
             (Some(c), None) | (None, Some(c)) => c,
             (None, None) => {
-                return Err(item
-                    .err(
-                        None,
-                        "missing required parameter 'c' (a number, N m/rad), or the tube's geometry",
-                    )
-                    .with_key("c"))
+                return Err(item.missing("c", "parameter 'c' (a number, N m/rad), or the tube's geometry"))
             }
         };
         if positive && c <= 0.0 {
@@ -214,11 +209,7 @@ pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Compliance> {
         }
         "table" => {
             let rows = item.opt_rows("table", 2)?.ok_or_else(|| {
-                item.err(
-                    None,
-                    "missing required parameter 'table' (rows [[twist, torque], ...])",
-                )
-                .with_key("table")
+                item.missing("table", "parameter 'table' (rows [[twist, torque], ...])")
             })?;
             let d = damping()?;
             Law::Table(TableLaw::new(&rows, d).map_err(|m| item.err(Some("table"), m))?)

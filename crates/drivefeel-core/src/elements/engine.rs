@@ -226,11 +226,10 @@ pub fn parse(
     let t_lag = item.non_negative_or("T_lag", d.map_or(0.0, |d| d.t_lag))?;
     let w_idle = either_speed(item, "idle_speed", "idle_rpm", d.map(|d| d.idle_speed))?
         .ok_or_else(|| {
-            item.err(
-                None,
-                "missing required parameter 'idle_speed' (rad/s) or 'idle_rpm' (no preset given)",
+            item.missing(
+                "idle_speed",
+                "parameter 'idle_speed' (rad/s) or 'idle_rpm' (no preset given)",
             )
-            .with_key("idle_speed")
         })?;
     if w_idle <= 0.0 {
         let k = if item.has("idle_rpm") {
@@ -307,13 +306,10 @@ fn table(
     match item.opt_rows(key, 2)? {
         Some(rows) => Ok(rows.into_iter().map(|r| vec![r[0] * scale, r[1]]).collect()),
         None => dflt.cloned().ok_or_else(|| {
-            item.err(
-                None,
-                format!(
-                    "missing required parameter '{key}' (rows [speed, torque]; no preset given)"
-                ),
+            item.missing(
+                key,
+                &format!("parameter '{key}' (rows [speed, torque]; no preset given)"),
             )
-            .with_key(key)
         }),
     }
 }

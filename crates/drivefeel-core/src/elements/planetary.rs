@@ -110,13 +110,8 @@ fn teeth(item: &Item, key: &str) -> Result<Option<f64>> {
 }
 
 fn req_teeth(item: &Item, key: &str) -> Result<f64> {
-    teeth(item, key)?.ok_or_else(|| {
-        item.err(
-            None,
-            format!("missing required parameter '{key}' (a tooth count)"),
-        )
-        .with_key(key)
-    })
+    teeth(item, key)?
+        .ok_or_else(|| item.missing(key, &format!("parameter '{key}' (a tooth count)")))
 }
 
 /// The ring must be larger than a sun it surrounds.

@@ -290,11 +290,10 @@ pub fn parse(
     };
     let w_start = item.opt_f64("w_start")?;
     let tube_item = item.sub("tube")?.ok_or_else(|| {
-        item.err(
-            None,
-            "missing required table 'tube' (e.g. tube = { model = \"linear\", c = 5000.0 })",
+        item.missing(
+            "tube",
+            "table 'tube' (e.g. tube = { model = \"linear\", c = 5000.0 })",
         )
-        .with_key("tube")
     })?;
     let (tube, _) = parse_part(&tube_item, true)?;
     let mut joints = [JointKind::Cv; 2];

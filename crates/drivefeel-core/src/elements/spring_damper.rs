@@ -71,9 +71,7 @@ pub fn parse(
         _ => return Ok(None),
     };
     if d.is_nan() {
-        return Err(item
-            .err(None, "missing required parameter 'd' (a number)")
-            .with_key("d"));
+        return Err(item.missing("d", "parameter 'd' (a number)"));
     }
     if has_spring && c < 0.0 {
         return Err(item.err(Some("c"), format!("must be >= 0, found {c}")));

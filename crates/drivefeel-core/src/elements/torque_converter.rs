@@ -67,7 +67,11 @@ pub fn parse(
     match item.opt_str("model")?.as_deref() {
         None | Some("steady") => {}
         Some("dynamic") => {
-            return super::torque_converter_dynamic::parse(item, net, STEADY_KEYS).map(Some)
+            // the steady keys are accepted so that `model` alone switches: check them anyway
+            if STEADY_KEYS.iter().any(|k| item.has(k)) {
+                curves(item)?;
+            }
+            return super::torque_converter_dynamic::parse(item, net, STEADY_KEYS).map(Some);
         }
         Some(m) => {
             return Err(item.err(
@@ -76,24 +80,8 @@ pub fn parse(
             ))
         }
     }
-    let sr = item.opt_f64_list("SR")?.ok_or_else(|| {
-        item.err(None, "missing required parameter 'SR' (speed ratios)")
-            .with_key("SR")
-    })?;
-    check_sr(item, &sr)?;
-    let tr = item.opt_f64_list("TR")?.ok_or_else(|| {
-        item.err(None, "missing required parameter 'TR' (torque ratios)")
-            .with_key("TR")
-    })?;
-    same_len(item, "TR", &tr, &sr)?;
-    if let Some(k) = tr.iter().position(|x| x.is_nan() || *x <= 0.0) {
-        return Err(item.err(
-            Some("TR"),
-            format!("entry {} must be > 0, found {}", k + 1, tr[k]),
-        ));
-    }
-    let cap = capacity(item, &sr)?;
-    check_efficiency(item, &sr, &tr)?;
+    let (sr, tr, cap) = curves(item)?;
+    super::torque_converter_dynamic::check_given_keys(item)?;
     let jp = item.non_negative_or("J_impeller", 0.0)?;
     let jt = item.non_negative_or("J_turbine", 0.0)?;
     let js = item.non_negative_or("J_stator", 0.0)?;
@@ -107,6 +95,19 @@ pub fn parse(
     let d = Domain::Rotational;
     let p = net.flange(&item.name, "impeller", d, FlangeKind::Normal);
     let t = net.flange(&item.name, "turbine", d, FlangeKind::Normal);
+    // an open impeller or turbine has no speed the curves could act on (0 / 0 speed ratio)
+    for (f, why) in [
+        (
+            p,
+            "the converter's impeller must be connected (normally to the engine side)",
+        ),
+        (
+            t,
+            "the converter's turbine must be connected (normally to the gearbox input)",
+        ),
+    ] {
+        net.require_connection(f, why);
+    }
     let h = net.flange(&item.name, "housing", d, FlangeKind::Support);
     // the dynamic model's stator flange, so that `model` alone switches: grounded when left
     // unconnected; no torque acts on it here (the reaction is the housing's)
@@ -130,6 +131,28 @@ pub fn parse(
         rt: Row::default(),
         rs: Row::default(),
     })))
+}
+
+/// The steady model's curves, checked: speed ratios, torque ratios, capacity factors.
+#[allow(clippy::type_complexity)]
+fn curves(item: &Item) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let sr = item
+        .opt_f64_list("SR")?
+        .ok_or_else(|| item.missing("SR", "parameter 'SR' (speed ratios)"))?;
+    check_sr(item, &sr)?;
+    let tr = item
+        .opt_f64_list("TR")?
+        .ok_or_else(|| item.missing("TR", "parameter 'TR' (torque ratios)"))?;
+    same_len(item, "TR", &tr, &sr)?;
+    if let Some(k) = tr.iter().position(|x| x.is_nan() || *x <= 0.0) {
+        return Err(item.err(
+            Some("TR"),
+            format!("entry {} must be > 0, found {}", k + 1, tr[k]),
+        ));
+    }
+    let cap = capacity(item, &sr)?;
+    check_efficiency(item, &sr, &tr)?;
+    Ok((sr, tr, cap))
 }
 
 fn check_sr(item: &Item, sr: &[f64]) -> Result<()> {

@@ -140,11 +140,10 @@ fn angle(item: &Item, key: &str, default: Option<f64>) -> Result<f64> {
 }
 
 fn missing(item: &Item, key: &str, unit: &str) -> crate::error::Error {
-    item.err(
-        None,
-        format!("missing required parameter '{key}' ({unit}) of the dynamic converter"),
+    item.missing(
+        key,
+        &format!("parameter '{key}' ({unit}) of the dynamic converter"),
     )
-    .with_key(key)
 }
 
 fn positive(item: &Item, key: &str, unit: &str) -> Result<f64> {
@@ -196,6 +195,45 @@ fn density(item: &Item) -> Result<f64> {
         return Err(item.err(Some("rho"), format!("must be > 0, found {rho}")));
     }
     Ok(rho)
+}
+
+/// Checks each of the dynamic model's keys that `item` gives, by the rules [`Params::from_item`]
+/// applies, without requiring the rest: the steady model accepts these keys so that `model`
+/// alone switches, and a bad value must not wait for that switch to be found. (The inertias
+/// `J_*` the steady model reads itself.)
+pub fn check_given_keys(item: &Item) -> Result<()> {
+    for n in NAMES {
+        let given = |k: &str| item.has(k).then_some(k.to_string());
+        if let Some(k) = given(&format!("R_{n}")) {
+            positive(item, &k, "m")?;
+        }
+        for k in [format!("alpha_{n}"), format!("alpha_in_{n}")] {
+            if item.has(&k) {
+                angle(item, &k, Some(0.0))?;
+            }
+        }
+        item.non_negative_or(&format!("C_shock_{n}"), 0.0)?;
+        finite_or(item, &format!("S_{n}"), 0.0)?;
+    }
+    for k in ["A_flow", "L_flow"] {
+        if item.has(k) {
+            positive(item, k, "m")?;
+        }
+    }
+    item.non_negative_or("C_friction", 0.0)?;
+    let oil_keys = [
+        "rho",
+        "oil",
+        "oil_viscosity",
+        "oil_density",
+        "oil_expansion",
+        "temperature",
+    ];
+    if oil_keys.iter().any(|k| item.has(k)) {
+        density(item)?;
+    }
+    item.opt_f64(Q_START)?;
+    Ok(())
 }
 
 impl Params {
