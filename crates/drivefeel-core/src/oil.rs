@@ -198,6 +198,12 @@ pub fn parse_oil(item: &Item) -> Result<Oil> {
 
 /// A temperature (degC) given as a number, checked against absolute zero.
 pub fn check_temperature(item: &Item, t: f64) -> Result<f64> {
+    if !t.is_finite() {
+        return Err(item.err(
+            Some("temperature"),
+            format!("expected a finite number (degC), found {t}"),
+        ));
+    }
     if t <= -T0_K {
         return Err(item.err(
             Some("temperature"),

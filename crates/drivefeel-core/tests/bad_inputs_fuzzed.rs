@@ -206,6 +206,25 @@ fn a_dynamic_converter_checks_the_steady_models_keys_it_carries() {
 }
 
 #[test]
+fn an_oil_temperature_must_be_finite() {
+    let base = example(CONVERTERS);
+    let src = set_key(
+        &base,
+        "name = \"tc_d\"",
+        "rho",
+        "oil = \"DexronVI\"\ntemperature = nan",
+    );
+    let e = load_err(&src);
+    let msg = e.to_string();
+    assert_eq!(e.element.as_deref(), Some("tc_d"), "{msg}");
+    assert_eq!(e.key.as_deref(), Some("temperature"), "{msg}");
+    assert!(
+        msg.contains("expected a finite number (degC), found NaN"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn a_converter_with_an_open_impeller_is_a_model_error() {
     let src = r#"
 [simulation]
