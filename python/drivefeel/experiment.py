@@ -2,8 +2,9 @@
 
 Docs: docs/vehicle-templates.md.
 
-The Rust core expands the experiment's vehicle template into elements; this module reads the
-experiment's `[metrics]` table, computes the driveability metrics on a result, and draws the
+The Rust core expands the experiment's vehicle template into elements, and `drivefeel.load`
+checks the experiment's `[metrics]` table (`Model.metrics_config`); this module computes the
+driveability metrics on a result with that table, and draws the
 launch figure in the layout driveability engineers use (source paper, Figure 9): driver
 demands, engine and gearbox input speeds, longitudinal acceleration, jerk.
 """
@@ -11,7 +12,6 @@ demands, engine and gearbox input speeds, longitudinal acceleration, jerk.
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,22 +31,6 @@ ACCEL = "chassis.a"
 SPEED = "chassis.v"
 PEDAL = "pedal.y"
 RPM = 30.0 / np.pi
-
-
-def read_experiment(path: str | os.PathLike[str]) -> dict[str, Any] | None:
-    """The experiment file as a dict, or None for a plain model file (or an unreadable one:
-    loading it with `drivefeel.load` reports why, naming the file and line)."""
-    try:
-        with Path(path).open("rb") as f:
-            doc = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError):
-        return None
-    return doc if "experiment" in doc else None
-
-
-def metrics_config(doc: Mapping[str, Any]) -> metrics.MetricsConfig:
-    """The experiment's `[metrics]` table as a config (defaults for what it leaves out)."""
-    return metrics.MetricsConfig.from_dict(dict(doc.get("metrics", {})))
 
 
 def compute_metrics(

@@ -83,9 +83,8 @@ def test_launch_energy_audit(launch: drivefeel.Result) -> None:
 
 
 def test_launch_metrics_are_finite(launch: drivefeel.Result) -> None:
-    doc = experiment.read_experiment(VEH / "Launch.toml")
-    assert doc is not None
-    m = experiment.compute_metrics(launch, experiment.metrics_config(doc))
+    assert launch.metrics_config is not None
+    m = launch.metrics()
     for k in ("delay_time", "a_peak", "jerk_max", "jerk_rms", "time_to_speed"):
         assert k in m and np.isfinite(m[k]), (k, m.get(k))
 
@@ -132,9 +131,8 @@ def test_tip_in_shuffle_matches_the_modal_analysis() -> None:
     path = VEH / "TipIn.toml"
     model = drivefeel.load(path)
     r = model.simulate()
-    doc = experiment.read_experiment(path)
-    assert doc is not None
-    m = experiment.compute_metrics(r, experiment.metrics_config(doc))
+    assert r.metrics_config is not None
+    m = r.metrics()
     f_seen = m["shuffle_frequency"]
     f_mode, zeta = shuffle_mode(model, m["t0"] + 1.0)
     err = f_seen / f_mode - 1.0
@@ -189,9 +187,8 @@ def test_cold_launch_jerks_harder() -> None:
     for name in ("Launch", "LaunchCold"):
         path = VEH / f"{name}.toml"
         r = drivefeel.load(path).simulate()
-        doc = experiment.read_experiment(path)
-        assert doc is not None
-        runs[name] = (r, experiment.compute_metrics(r, experiment.metrics_config(doc)))
+        assert r.metrics_config is not None
+        runs[name] = (r, r.metrics())
     (warm, mw), (cold, mc) = runs["Launch"], runs["LaunchCold"]
 
     def t_torque(r: drivefeel.Result, level: float) -> float:
