@@ -90,7 +90,7 @@ def launch_figure(
             y = _series(r, name)
             if y is not None:
                 ax[1].plot(t, y * RPM, style, linewidth=1.0, label=f"{label} {name}")
-        if ACCEL in r:
+        if ACCEL in r and metrics.too_short(t, cfg) is None:
             sig = metrics.signals(t, r[ACCEL], cfg)
             ax[2].plot(sig["t"], sig["a_f"], linewidth=1.0, label=f"{label} a_x (filtered)")
             ax[3].plot(sig["t"], sig["jerk"], linewidth=1.0, label=f"{label} jerk")

@@ -303,7 +303,7 @@ def compute(
         A :class:`Metrics` dict with every key of :data:`UNITS`.
     """
     cfg = config if config is not None else MetricsConfig()
-    short = _too_short(t, cfg)
+    short = too_short(t, cfg)
     if short is not None:
         out = Metrics()
         for name in UNITS:
@@ -392,12 +392,6 @@ def signals(
     signal = _scipy_signal()
 
     cfg = config if config is not None else MetricsConfig()
-    short = _too_short(t, cfg)
-    if short is not None:
-        out = Metrics()
-        for name in UNITS:
-            out.nan(name, short)
-        return out
     ts = _as_time(t)
     acc = _as_column("a_x", a_x, ts.size)
     fs, tu, au, a_f, jerk = _grid_and_filters(ts, acc, cfg, Metrics())
@@ -773,7 +767,7 @@ def _median_rate(ts: Array) -> float:
     return 1.0 / float(np.median(steps))
 
 
-def _too_short(t: npt.ArrayLike, cfg: MetricsConfig) -> str | None:
+def too_short(t: npt.ArrayLike, cfg: MetricsConfig) -> str | None:
     """Why a record is too short for any metric (fewer than 4 samples, no duration, or
     fewer than 4 points on the uniform grid), or None. A short run is not an error: its
     metrics are reported as not computable, with this reason."""

@@ -121,12 +121,13 @@ def test_a_run_too_short_for_metrics_reports_them_as_not_computable(variant, tmp
     stop = re.search(r"stop_time = [0-9.e+-]+", text)
     assert stop is not None
     path = variant(stop.group(0), "stop_time = 5e-324")
-    out = run_cli("run", path, "-o", tmp_path / "o", "--no-plot")
+    out = run_cli("run", path, "-o", tmp_path / "o")  # with the launch figure
     no_traceback(out)
     assert out.returncode == 0, out.stderr
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["delay_time"] is None and m["time_to_speed"] is None
     assert "need at least 4" in m["notes"]["delay_time"]
+    assert (tmp_path / "o" / "plot.png").stat().st_size > 0
 
 
 # output directory ----------------------------------------------------------------------------
