@@ -3,7 +3,7 @@
 The Modelica Association checks the MSL regression results with *CSV Result Compare*
 (``modelica-tools/csv-compare``), version 2.0.3, mode ``CsvTreeCompare``, tolerance 2e-3,
 algorithm "Rectangle" with the "former base and ratio" tube size.  This module reproduces that
-test in numpy (see ``shared/reference/msl_cases.md`` section 5):
+test in numpy:
 
 * A rectangle of half-width ``X = tol * baseX`` (time) and half-height ``Y = tol * baseY``
   (value) is centred on every point of the reference curve, where

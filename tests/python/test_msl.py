@@ -1,6 +1,6 @@
 """External validation against the Modelica Standard Library reference results.
 
-For each MSL example rebuilt in ``examples/msl/`` (spec: ``shared/reference/msl_cases.md``) this
+For each MSL example rebuilt in ``examples/msl/`` (the MSL example of the same name) this
 module simulates the model and checks it against the Modelica Association's reference CSV
 (``tests/data/msl/<Domain>_<Name>/``, provenance in its ``SOURCES.md``):
 
