@@ -360,6 +360,19 @@ impl NetBuilder {
             }
         }
         let node_names: Vec<String> = node_flanges.iter().map(|v| v.join(" = ")).collect();
+        // finite inertias can sum to infinity on one body (two of 1e308)
+        if let Some(k) = m.iter().position(|x| !x.is_finite()) {
+            let el = self.masses.iter().find(|(f, _, _)| node_of[f.0] == Some(k));
+            let mut e = Error::model(format!(
+                "the inertias on one body ({}) add up to {}: not a finite number",
+                node_names[k], m[k]
+            ))
+            .with_file(&self.file);
+            if let Some((_, _, name)) = el {
+                e = e.with_element(name);
+            }
+            return Err(e);
+        }
         let mut c = DMatrix::<f64>::zeros(self.constraints.len(), nn);
         for (r, con) in self.constraints.iter().enumerate() {
             for (f, coeff) in &con.terms {

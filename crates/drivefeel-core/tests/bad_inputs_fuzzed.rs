@@ -388,3 +388,17 @@ fn an_energy_audit_that_does_not_close_is_a_warning() {
         r.warnings
     );
 }
+
+#[test]
+fn inertias_that_add_up_to_infinity_are_named() {
+    // each inertia is finite; on one body (J1 and J2 rigidly joined) they overflow
+    let src = SIMPLE.replace("J = 1.0\n", "J = 1e308\n").replace(
+        "[\"clutch.flange_b\", \"J2.flange_a\"]",
+        "[\"clutch.flange_b\", \"J2.flange_a\"], [\"J2.flange_b\", \"J3.flange_a\"]",
+    ) + "\n[[element]]\ntype = \"Inertia\"\nname = \"J3\"\nJ = 1e308\n";
+    let e = load_err(&src);
+    let msg = e.to_string();
+    assert_eq!(e.kind, ErrorKind::Model, "{msg}");
+    assert!(msg.contains("add up to inf"), "{msg}");
+    assert!(matches!(e.element.as_deref(), Some("J2" | "J3")), "{msg}");
+}
