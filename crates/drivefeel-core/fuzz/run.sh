@@ -5,7 +5,7 @@
 #
 # Seeds the corpus (fuzz/corpus/load_model/, not committed) with every examples/**/*.toml and
 # every tests/fuzz_regressions/*.toml, builds with nightly (own target dir: FUZZ_TARGET_DIR,
-# default /work/fuzz-target, so the workspace's target dir is never locked), and runs
+# default fuzz/target, so the workspace's target dir is never locked), and runs
 # libFuzzer at the lowest priority, one job, in fork mode, so that a crash, timeout or OOM is
 # recorded in fuzz/artifacts/load_model/ and the run goes on to the end. Needs cargo-fuzz
 # (`cargo +nightly install cargo-fuzz`). Minimize a finding with
@@ -18,7 +18,7 @@ shift || true
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 CORE="$(dirname "$HERE")"
 ROOT="$(cd "$CORE/../.." && pwd)"
-export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-/work/fuzz-target}"
+export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HERE/target}"
 
 CORPUS="$HERE/corpus/load_model"
 mkdir -p "$CORPUS" "$HERE/artifacts/load_model"
