@@ -31,6 +31,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -128,6 +129,37 @@ def parse(page: Path) -> tuple[list[Block], list[tuple[int, str]], list[tuple[in
 
 
 BLOCKS = [b for page in PAGES for b in parse(page)[0]]
+
+
+def toml_blocks(page: Path) -> list[tuple[str, str]]:
+    """The page's ```toml blocks: (page:line, text). Model and table excerpts must be valid
+    TOML as written (a schematic that is not goes in a ```text block)."""
+    lines = page.read_text(encoding="utf-8").splitlines()
+    out: list[tuple[str, str]] = []
+    i = 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        end = i + 1
+        while end < len(lines) and not lines[end].strip().startswith(m["fence"]):
+            end += 1
+        if m["info"].lower() == "toml":
+            out.append((f"{page.relative_to(REPO)}:{i + 1}", "\n".join(lines[i + 1 : end])))
+        i = end + 1
+    return out
+
+
+TOML_BLOCKS = [b for page in PAGES for b in toml_blocks(page)]
+
+
+@pytest.mark.parametrize("where,text", TOML_BLOCKS, ids=[w for w, _ in TOML_BLOCKS])
+def test_toml_block_parses(where: str, text: str) -> None:
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        pytest.fail(f"{where}: not valid TOML: {e}", pytrace=False)
 
 
 def test_blocks_are_found() -> None:
