@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from drivefeel import _core
 from drivefeel.metrics import ConfigError, MetricsConfig
@@ -21,10 +20,10 @@ class Model:
 
     __slots__ = ("_inner", "_metrics", "_path")
 
-    def __init__(self, inner: _core.Model, path: Path | None, text: str | None = None) -> None:
+    def __init__(self, inner: _core.Model, path: Path | None) -> None:
         self._inner = inner
         self._path = path
-        self._metrics = _metrics_config(inner, text)
+        self._metrics = _metrics_config(inner)
 
     @property
     def metrics_config(self) -> MetricsConfig | None:
@@ -107,26 +106,23 @@ def load(path: str | os.PathLike[str]) -> Model:
     file cannot be read, is not valid TOML or does not describe a valid model.
     """
     p = Path(path)
-    inner = _core.Model.load(p)
-    # the core read the file already (and refused what is not a model file): it is text
-    return Model(inner, p, p.read_text(encoding="utf-8") if inner.is_experiment else None)
+    return Model(_core.Model.load(p), p)
 
 
 def loads(text: str, file: str = "<string>") -> Model:
     """Compile a model from TOML text; `file` names it in error messages."""
-    return Model(_core.Model.from_str(text, file), None, text)
+    return Model(_core.Model.from_str(text, file), None)
 
 
-def _metrics_config(inner: _core.Model, text: str | None) -> MetricsConfig | None:
-    """The experiment's `[metrics]` table, checked now (before any simulation) with the error
-    every other table gives: file, line, key."""
-    if text is None or not inner.is_experiment:
+def _metrics_config(inner: _core.Model) -> MetricsConfig | None:
+    """The experiment's `[metrics]` table (as the core read it), checked now, before any
+    simulation, with the error every other table gives: file, line, key."""
+    if not inner.is_experiment:
         return None
-    table: dict[str, Any] = tomllib.loads(text).get("metrics", {})
+    table_line, table, lines = inner.metrics_table or (None, {}, {})
     try:
         return MetricsConfig.from_dict(table)
     except ConfigError as e:
-        table_line, lines = inner.metrics_lines or (None, {})
         raise _model_error(
             inner.file, lines.get(e.key, table_line), f"metrics.{e.key}", e.problem
         ) from None

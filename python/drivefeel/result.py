@@ -159,7 +159,8 @@ class Result(Mapping[str, Column]):
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write all columns as CSV: a header of names ("time" first), then one row per output
-        point, each number at full precision in Python's shortest round-trip form (`repr`).
+        point, each number with the fewest digits that read back to the same bits, in the
+        layout of Python's `repr` (an exact tie in the last digit may round the other way).
         The core writes it in one streaming pass (no Python object per value)."""
         p = Path(path)
         _core.write_csv(p, list(self._names), [self._columns[n] for n in self._names])

@@ -98,6 +98,20 @@ def test_metrics_that_is_not_a_table_is_an_error_at_load(variant) -> None:
     assert f"{path}:1: model error" in out.stderr and "'metrics' must be a table" in out.stderr
 
 
+def test_metrics_come_from_the_cores_reading_of_the_file(variant) -> None:
+    # TOML 1.1 (a \\x escape), which the core reads and Python 3.11's tomllib does not: the
+    # [metrics] table is the core's, so the file loads as the command line runs it
+    path = variant('name = "Launch"', 'name = "L\\x41unch"')
+    path.write_text(
+        path.read_text().replace("[metrics]\n", "[metrics]\nshuffle_band = [2.0, 7.0]\n")
+    )
+    model = drivefeel.load(path)
+    assert model.name == "LAunch"
+    assert model.metrics_config is not None
+    assert model.metrics_config.shuffle_band == (2.0, 7.0)
+    assert model.metrics_config.target_speed == 5.5556
+
+
 def test_result_metrics_are_the_cli_metrics(tmp_path: Path) -> None:
     r = drivefeel.load(LAUNCH).simulate()
     m = r.metrics()

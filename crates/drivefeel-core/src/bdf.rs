@@ -210,6 +210,7 @@ impl<'a> Bdf<'a> {
     /// Order 1 from `(t, y)` with `f(t, y) = dy0`: initial step (Hairer, Norsett and Wanner I,
     /// II.4), a new Jacobian and a new analysis of its pattern (the mode may have changed).
     fn fresh_start(&mut self, dy0: &[f64]) {
+        self.worst = None;
         let h = self.initial_step(dy0);
         self.h_abs = h;
         self.order = 1;
@@ -555,6 +556,7 @@ impl Integrator for Bdf<'_> {
         if self.t_stop.is_some_and(|ts| ts <= self.t) {
             return Ok(StepOutcome::Stop);
         }
+        self.worst = None; // only this step's failed attempts count
         let hits_stop = self.advance()?;
         let (d, k, tn, h) = (&self.d, self.order, self.t, self.h_abs);
         let interp = |t: f64, y: &mut [f64]| dense_output(d, k, tn, h, t, y);

@@ -136,9 +136,10 @@ impl Model {
         self.compiled.experiment
     }
 
-    /// An experiment's `[metrics]` table: its line and the line of each key (None without one).
-    pub fn metrics_lines(&self) -> Option<&(usize, Vec<(String, usize)>)> {
-        self.compiled.metrics_lines.as_ref()
+    /// An experiment's `[metrics]` table: its line and its entries (key, line, value); None
+    /// without one.
+    pub fn metrics_table(&self) -> Option<&model::MetricsTable> {
+        self.compiled.metrics_table.as_ref()
     }
 
     pub fn settings(&self) -> &model::Settings {

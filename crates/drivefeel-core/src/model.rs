@@ -45,6 +45,9 @@ pub enum Method {
     Dopri5,
 }
 
+/// A table as the file gave it: its header line and its entries (key, line, value).
+pub type MetricsTable = (usize, Vec<(String, usize, SVal)>);
+
 pub struct Compiled {
     pub name: String,
     pub file: String,
@@ -54,9 +57,9 @@ pub struct Compiled {
     /// between threads: the system holds its rhs workspace in a `RefCell`).
     pub system: std::sync::Mutex<System>,
     pub u0: Vec<f64>,
-    /// An experiment's `[metrics]` table, which the Python layer reads and checks: the line of
-    /// the table and of each key, so that its errors name them like every other table's.
-    pub metrics_lines: Option<(usize, Vec<(String, usize)>)>,
+    /// An experiment's `[metrics]` table, which the Python layer checks: its line and its
+    /// entries (key, line, value), so that its errors name them like every other table's.
+    pub metrics_table: Option<MetricsTable>,
     /// Whether the file is an experiment (`[experiment] vehicle = ...`).
     pub experiment: bool,
 }
@@ -186,15 +189,8 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         }
     }
     let experiment = exp.is_some();
-    let metrics_lines = match exp {
-        Some(_) => section(&doc, "metrics", file)?.map(|m| {
-            let keys = m
-                .entries()
-                .iter()
-                .map(|(k, l, _)| (k.clone(), *l))
-                .collect();
-            (m.line, keys)
-        }),
+    let metrics_table = match exp {
+        Some(_) => section(&doc, "metrics", file)?.map(|m| (m.line, m.entries().to_vec())),
         None => None,
     };
     let (name, description) = match section(&doc, "model", file)? {
@@ -380,7 +376,7 @@ pub fn compile(src: &str, file: &str) -> Result<Compiled> {
         settings,
         system: std::sync::Mutex::new(system),
         u0,
-        metrics_lines,
+        metrics_table,
         experiment,
     })
 }

@@ -103,10 +103,12 @@ impl SimResult {
     }
 }
 
-/// A float as Python's `repr` writes it: the shortest digits that read back to the same bits,
+/// A float in Python's `repr` layout: the shortest digits that read back to the same bits,
 /// positional for decimal exponents -4 to 15 (with at least one digit after the point), else
 /// scientific with a signed two-digit exponent (`1.5e-07`, `1e+16`); `nan`, `inf`, `-inf`.
-/// The result files' numbers are then the same text as the Python layer always wrote.
+/// Where two shortest forms are equally near (an exact tie in the last digit, which needs a
+/// number with few binary fraction digits above about 1e14), Rust takes the upper and `repr`
+/// the even one: both read back to the same bits.
 pub fn fmt_float(x: f64, out: &mut String) {
     use std::fmt::Write;
     if !x.is_finite() {

@@ -139,7 +139,7 @@ pub fn parse_document(text: &str, file: &str) -> Result<Vec<(String, usize, SVal
                 err = err.with_line(lines.line(span.start));
                 // toml says "duplicate key" with its span on the second one: name that key
                 if let (true, Some(k)) = (err.message.ends_with("duplicate key"), text.get(span)) {
-                    err = err.with_key(k.trim().trim_matches('"'));
+                    err = err.with_key(k.trim().trim_matches(['"', '\'']));
                 }
             }
             Err(err)
@@ -232,8 +232,10 @@ impl<'a> Item<'a> {
         self.entries.iter().find(|(k, _, _)| k == key)
     }
 
-    /// The error for a required key that is absent. A key of the table that no accessor asked
-    /// for and that is one or two edits from `key` is named as the likely misspelling.
+    /// The error for a required key that is absent, at the table's header. A key of the table
+    /// that no accessor has asked for yet and that is near `key` is named as a possible
+    /// misspelling: possible only, since it may be a valid key read later (`d_rot` beside a
+    /// missing `c_rot`), which [`Item::finish`] would accept.
     pub fn missing(&self, key: &str, what: &str) -> Error {
         let asked = self.asked.borrow();
         let unread = self
@@ -243,16 +245,13 @@ impl<'a> Item<'a> {
         let typo = nearest(key, unread.clone().map(|(k, _, _)| k.as_str()))
             .and_then(|n| unread.clone().find(|(k, _, _)| k == n));
         let mut msg = format!("missing required {what}");
-        let mut e = match typo {
-            Some((k, line, _)) => {
-                msg.push_str(&format!(
-                    "; found the unknown key '{}{k}' (line {line}): did you mean '{}{key}'?",
-                    self.prefix, self.prefix
-                ));
-                Error::model(msg).with_file(self.file).with_line(*line)
-            }
-            None => Error::model(msg).with_file(self.file).with_line(self.line),
-        };
+        if let Some((k, line, _)) = typo {
+            let p = &self.prefix;
+            msg.push_str(&format!(
+                " (line {line} has '{p}{k}': a misspelling of '{p}{key}'?)"
+            ));
+        }
+        let mut e = Error::model(msg).with_file(self.file).with_line(self.line);
         if !self.name.is_empty() {
             e = e.with_element(&self.name);
         }

@@ -663,15 +663,20 @@ fn shaft_bad_part_keys() {
         Some("tube.material"),
         "unknown material 'wood'",
     );
-    // reported at the misspelt table, which it names as the likely match
+    // the misspelt table is named as a possible misspelling
     let src = SHAFT.replace("\n[element.tube]\n", "\n[element.tub]\n");
     let e = fail(&src);
+    let hint = format!(
+        "missing required table 'tube' (e.g. tube = {{ model = \"linear\", c = 5000.0 }}) \
+         (line {} has 'tub': a misspelling of 'tube'?)",
+        line_of(&src, "[element.tub]")
+    );
     check(
         &e,
-        line_of(&src, "[element.tub]"),
+        line_of(&src, "name = \"s\"") - 2,
         Some("s"),
         Some("tube"),
-        "missing required table 'tube' (e.g. tube = { model = \"linear\", c = 5000.0 }); found the unknown key 'tub'",
+        &hint,
     );
 }
 

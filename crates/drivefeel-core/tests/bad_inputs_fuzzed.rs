@@ -78,16 +78,14 @@ fn a_misspelt_required_key_is_named_with_its_match() {
     let e = load_err(&src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Model, "{msg}");
-    assert_eq!(e.line, Some(line_of(&src, "stop_tme")), "{msg}");
+    assert_eq!(e.line, Some(line_of(&src, "[simulation]")), "{msg}");
     assert_eq!(e.key.as_deref(), Some("stop_time"), "{msg}");
-    assert!(
-        msg.contains("missing required parameter 'stop_time'"),
-        "{msg}"
+    let hint = format!(
+        "missing required parameter 'stop_time' (a number) (line {} has 'stop_tme': a \
+         misspelling of 'stop_time'?)",
+        line_of(&src, "stop_tme")
     );
-    assert!(
-        msg.contains("'stop_tme'") && msg.contains("did you mean 'stop_time'"),
-        "{msg}"
-    );
+    assert!(msg.ends_with(&hint), "{msg}");
 }
 
 #[test]
@@ -253,6 +251,11 @@ w_start = 10.0
         "{msg}"
     );
     assert!(msg.contains("'tc.impeller' is not connected"), "{msg}");
+    assert!(msg.contains("no inertia of its own"), "{msg}");
+    // with an inertia of its own, an open impeller is a body that the fluid drives
+    let with_j = src.replace("name = \"tc\"\n", "name = \"tc\"\nJ_impeller = 0.1\n");
+    assert_ne!(with_j, src);
+    Model::from_str(&with_j, "ok.toml").expect("an impeller with its own inertia");
 }
 
 /// An experiment file in a fresh folder that names `vehicle`.

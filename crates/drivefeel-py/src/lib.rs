@@ -191,6 +191,36 @@ fn result_to_dict<'py>(py: Python<'py>, r: dfc::SimResult) -> PyResult<Bound<'py
     Ok(out)
 }
 
+/// A table of the model file for Python: its line, {key: value}, {key: line}.
+type TableWithLines<'py> = (usize, Bound<'py, PyDict>, Bound<'py, PyDict>);
+
+/// A value of the model file's tree as a Python object (tables as dicts, arrays as lists; a
+/// value TOML has but drivefeel never takes, such as a date, as its type name).
+fn sval_to_py(py: Python<'_>, v: &dfc::spec::SVal) -> PyResult<Py<PyAny>> {
+    use dfc::spec::V;
+    Ok(match &v.v {
+        V::Num(x) => x.into_pyobject(py)?.into_any().unbind(),
+        V::Int(i) => i.into_pyobject(py)?.into_any().unbind(),
+        V::Str(s) => s.into_pyobject(py)?.into_any().unbind(),
+        V::Bool(b) => b.into_pyobject(py)?.to_owned().into_any().unbind(),
+        V::Arr(a) => {
+            let list = PyList::empty(py);
+            for x in a {
+                list.append(sval_to_py(py, x)?)?;
+            }
+            list.into_any().unbind()
+        }
+        V::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, _, x) in t {
+                d.set_item(k, sval_to_py(py, x)?)?;
+            }
+            d.into_any().unbind()
+        }
+        V::Other(what) => what.into_pyobject(py)?.into_any().unbind(),
+    })
+}
+
 /// A compiled drivefeel model. Immutable; `simulate()` may be called any number of times,
 /// also from several Python threads at once (the GIL is released while it runs).
 #[pyclass(module = "drivefeel._core", name = "Model", frozen)]
@@ -245,13 +275,20 @@ impl PyModel {
         self.inner.is_experiment()
     }
 
-    /// For an experiment file with a `[metrics]` table: (line of the table, {key: line}), for
-    /// the Python layer's errors about that table; None otherwise.
+    /// For an experiment file with a `[metrics]` table: (line of the table, {key: value},
+    /// {key: line}), the values as the core read them (numbers, strings, booleans, lists), for
+    /// the Python layer to check; None otherwise.
     #[getter]
-    fn metrics_lines(&self) -> Option<(usize, std::collections::HashMap<String, usize>)> {
-        self.inner
-            .metrics_lines()
-            .map(|(line, keys)| (*line, keys.iter().cloned().collect()))
+    fn metrics_table<'py>(&self, py: Python<'py>) -> PyResult<Option<TableWithLines<'py>>> {
+        let Some((line, entries)) = self.inner.metrics_table() else {
+            return Ok(None);
+        };
+        let (values, lines) = (PyDict::new(py), PyDict::new(py));
+        for (k, l, v) in entries {
+            values.set_item(k, sval_to_py(py, v)?)?;
+            lines.set_item(k, *l)?;
+        }
+        Ok(Some((*line, values, lines)))
     }
 
     /// Run the model from its start to its stop time. The keyword arguments override the model

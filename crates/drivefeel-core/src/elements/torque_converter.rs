@@ -95,18 +95,16 @@ pub fn parse(
     let d = Domain::Rotational;
     let p = net.flange(&item.name, "impeller", d, FlangeKind::Normal);
     let t = net.flange(&item.name, "turbine", d, FlangeKind::Normal);
-    // an open impeller or turbine has no speed the curves could act on (0 / 0 speed ratio)
-    for (f, why) in [
-        (
-            p,
-            "the converter's impeller must be connected (normally to the engine side)",
-        ),
-        (
-            t,
-            "the converter's turbine must be connected (normally to the gearbox input)",
-        ),
+    // an open impeller or turbine without an inertia of its own is a massless body that the
+    // curves alone would have to move
+    let open = "has no inertia of its own and must be connected";
+    for (f, j, side) in [
+        (p, jp, "impeller (J_impeller = 0)"),
+        (t, jt, "turbine (J_turbine = 0)"),
     ] {
-        net.require_connection(f, why);
+        if j == 0.0 {
+            net.require_connection(f, &format!("the converter's {side} {open}"));
+        }
     }
     let h = net.flange(&item.name, "housing", d, FlangeKind::Support);
     // the dynamic model's stator flange, so that `model` alone switches: grounded when left
