@@ -32,6 +32,7 @@ import subprocess
 import sys
 import time
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,6 +92,24 @@ def _apply(block: Block, body: str) -> None:
         block.errors.append(f"unknown or malformed directive 'docs-test: {body}'")
 
 
+def fences(lines: list[str]) -> Iterator[tuple[int, str, list[str]]]:
+    """Every fenced block: (index of its opening line, info string in lower case, body with
+    the fence's indent removed)."""
+    i = 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        fence, indent = m["fence"], len(m["indent"])
+        end = i + 1
+        while end < len(lines) and not lines[end].strip().startswith(fence):
+            end += 1
+        body = [ln[indent:] if ln[:indent].strip() == "" else ln for ln in lines[i + 1 : end]]
+        yield i, m["info"].lower(), body
+        i = end + 1
+
+
 def parse(page: Path) -> tuple[list[Block], list[tuple[int, str]], list[tuple[int, str]]]:
     """The page's runnable blocks; directives that stand above no fence (line, text); untagged
     blocks (line, first line)."""
@@ -98,17 +117,7 @@ def parse(page: Path) -> tuple[list[Block], list[tuple[int, str]], list[tuple[in
     blocks: list[Block] = []
     untagged: list[tuple[int, str]] = []
     used: set[int] = set()
-    i = 0
-    while i < len(lines):
-        m = FENCE.match(lines[i])
-        if not m:
-            i += 1
-            continue
-        fence, info, indent = m["fence"], m["info"].lower(), len(m["indent"])
-        end = i + 1
-        while end < len(lines) and not lines[end].strip().startswith(fence):
-            end += 1
-        body = [ln[indent:] if ln[:indent].strip() == "" else ln for ln in lines[i + 1 : end]]
+    for i, info, body in fences(lines):
         if info in LANGUAGES:
             block = Block(page, i + 1, info, "\n".join(body) + "\n")
             j = i - 1
@@ -121,7 +130,6 @@ def parse(page: Path) -> tuple[list[Block], list[tuple[int, str]], list[tuple[in
         elif info == "":
             first = next((ln for ln in body if ln.strip()), "")
             untagged.append((i + 1, first))
-        i = end + 1
     orphans = [
         (n + 1, ln.strip()) for n, ln in enumerate(lines) if DIRECTIVE.match(ln) and n not in used
     ]
@@ -135,20 +143,8 @@ def toml_blocks(page: Path) -> list[tuple[str, str]]:
     """The page's ```toml blocks: (page:line, text). Model and table excerpts must be valid
     TOML as written (a schematic that is not goes in a ```text block)."""
     lines = page.read_text(encoding="utf-8").splitlines()
-    out: list[tuple[str, str]] = []
-    i = 0
-    while i < len(lines):
-        m = FENCE.match(lines[i])
-        if not m:
-            i += 1
-            continue
-        end = i + 1
-        while end < len(lines) and not lines[end].strip().startswith(m["fence"]):
-            end += 1
-        if m["info"].lower() == "toml":
-            out.append((f"{page.relative_to(REPO)}:{i + 1}", "\n".join(lines[i + 1 : end])))
-        i = end + 1
-    return out
+    where = page.relative_to(REPO)
+    return [(f"{where}:{i + 1}", "\n".join(b)) for i, info, b in fences(lines) if info == "toml"]
 
 
 TOML_BLOCKS = [b for page in PAGES for b in toml_blocks(page)]

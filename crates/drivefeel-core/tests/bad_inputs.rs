@@ -3,6 +3,9 @@
 
 use drivefeel_core::{ErrorKind, Model};
 
+mod common;
+use common::line_of;
+
 const BASE: &str = r#"
 [simulation]
 stop_time = 1.0
@@ -43,14 +46,6 @@ type = "Inertia"
 name = "J2"
 J = 1.0
 "#;
-
-/// Line (1-based) of the first occurrence of `needle` in `src`.
-fn line_of(src: &str, needle: &str) -> usize {
-    let pos = src
-        .find(needle)
-        .unwrap_or_else(|| panic!("'{needle}' not in source"));
-    src[..pos].matches('\n').count() + 1
-}
 
 fn fail(src: &str) -> drivefeel_core::Error {
     match Model::from_str(src, "bad.toml") {

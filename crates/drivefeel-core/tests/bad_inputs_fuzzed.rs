@@ -5,19 +5,14 @@
 use drivefeel_core::{ErrorKind, Model};
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::line_of;
+
 fn example(rel: &str) -> String {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../examples")
         .join(rel);
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// Line (1-based) of the first occurrence of `needle` in `src`.
-fn line_of(src: &str, needle: &str) -> usize {
-    let pos = src
-        .find(needle)
-        .unwrap_or_else(|| panic!("'{needle}' not in source"));
-    src[..pos].matches('\n').count() + 1
 }
 
 /// The error of loading `src` (the test fails if it loads).

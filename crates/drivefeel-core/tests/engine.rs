@@ -6,6 +6,9 @@ use drivefeel_core::spec::{parse_document, SVal, V};
 use drivefeel_core::{Model, SimResult};
 use std::path::PathBuf;
 
+mod common;
+use common::line_of;
+
 const RPM: f64 = std::f64::consts::PI / 30.0;
 
 fn run(src: &str) -> SimResult {
@@ -534,13 +537,6 @@ fn fail(src: &str) -> drivefeel_core::Error {
         },
         Err(e) => e,
     }
-}
-
-fn line_of(src: &str, needle: &str) -> usize {
-    let pos = src
-        .find(needle)
-        .unwrap_or_else(|| panic!("'{needle}' not in source"));
-    src[..pos].matches('\n').count() + 1
 }
 
 fn check(src: &str, line_needle: &str, element: &str, key: &str, words: &str) {

@@ -4,15 +4,11 @@
 use drivefeel_core::Model;
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::line_of;
+
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/vehicles")
-}
-
-fn line_of(src: &str, needle: &str) -> usize {
-    let pos = src
-        .find(needle)
-        .unwrap_or_else(|| panic!("'{needle}' not in text"));
-    src[..pos].matches('\n').count() + 1
 }
 
 /// Write the shipped vehicle with `edit` applied and an experiment (the shipped launch with

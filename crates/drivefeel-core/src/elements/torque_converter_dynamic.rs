@@ -221,17 +221,7 @@ pub fn check_given_keys(item: &Item) -> Result<()> {
         }
     }
     item.non_negative_or("C_friction", 0.0)?;
-    let oil_keys = [
-        "rho",
-        "oil",
-        "oil_viscosity",
-        "oil_density",
-        "oil_expansion",
-        "temperature",
-    ];
-    if oil_keys.iter().any(|k| item.has(k)) {
-        density(item)?;
-    }
+    density(item)?; // rho, or an oil at a temperature (850 kg/m^3 when neither is given)
     item.opt_f64(Q_START)?;
     Ok(())
 }
