@@ -15,6 +15,7 @@ pub mod engine;
 pub mod inertia;
 pub mod mounts;
 pub mod planetary;
+pub mod quantities;
 pub mod shaft;
 pub mod sources;
 pub mod spring_damper;
