@@ -17,9 +17,9 @@
 
 use crate::elements::{Ctx, Element};
 use crate::error::{Error, Result};
-use crate::friction::{Friction, Kind, Mode};
+use crate::elements::friction::{Friction, Kind, Mode};
 use crate::jacobian::{color_columns, column_rows, fd_step, Block, SparseCols};
-use crate::lossy_gear::LossyGear;
+use crate::elements::lossy_gear::LossyGear;
 use crate::network::Row;
 use crate::signals::Signals;
 use nalgebra::DMatrix;

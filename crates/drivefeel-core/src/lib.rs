@@ -5,22 +5,18 @@
 // their size does not matter.
 #![allow(clippy::result_large_err)]
 
-pub mod actuator;
 pub mod bdf;
 pub mod dopri;
 pub mod elements;
 pub mod error;
-pub mod friction;
 pub mod hybrid;
 pub mod integrator;
 pub mod jacobian;
 pub mod linalg;
 pub mod linearize;
-pub mod lossy_gear;
 pub mod model;
 pub mod network;
 pub mod newton_matrix;
-pub mod oil;
 pub mod result;
 pub mod roots;
 pub mod signals;
@@ -28,7 +24,6 @@ pub mod simulate;
 pub mod spec;
 pub mod table;
 pub mod vehicle;
-pub mod wet_clutch;
 
 pub use error::{Error, ErrorKind, Result};
 pub use result::{EnergyAudit, EventRecord, SimResult, SolverStats};

@@ -3,12 +3,12 @@
 
 use crate::elements;
 use crate::error::{Error, Result};
-use crate::friction;
+use crate::elements::friction;
 use crate::hybrid::{OutputSrc, System, SystemParts};
-use crate::lossy_gear::{self, LossyGear};
+use crate::elements::lossy_gear::{self, LossyGear};
 use crate::network::{NetBuilder, Row};
 use crate::signals::{self, Signals};
-use crate::spec::{parse_document, Entries, Item, SVal, V};
+use crate::spec::{parse_document, section, table_entries, Entries, Item, SVal, V};
 use crate::vehicle;
 use nalgebra::{DMatrix, DVector};
 
@@ -76,13 +76,6 @@ const EXPERIMENT_SECTIONS: &[&str] = &[
     "signal",
 ];
 
-fn table_entries(v: &SVal) -> Option<&Entries> {
-    match &v.v {
-        V::Table(t) => Some(t),
-        _ => None,
-    }
-}
-
 /// The tables of an array-of-tables section (`[[element]]`), each with its line.
 fn table_array<'a>(doc: &'a Entries, key: &str, file: &str) -> Result<Vec<(usize, &'a Entries)>> {
     let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
@@ -127,23 +120,6 @@ fn tables<'a>(
             .map(|(l, t)| (file, l, t)),
     );
     Ok(v)
-}
-
-/// A `[key]` table of the document as an item (`None` when absent; an error when not a table).
-pub(crate) fn section<'a>(
-    doc: &'a Entries,
-    key: &'a str,
-    file: &'a str,
-) -> Result<Option<Item<'a>>> {
-    let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
-        return Ok(None);
-    };
-    let t = table_entries(v).ok_or_else(|| {
-        Error::model(format!("'{key}' must be a table: write [{key}]"))
-            .with_file(file)
-            .with_line(*line)
-    })?;
-    Ok(Some(Item::new(file, key, *line, t)))
 }
 
 fn named_item<'a>(

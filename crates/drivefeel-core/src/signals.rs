@@ -473,3 +473,17 @@ mod tests {
         assert_eq!(tb.next_event(1.0), Some(3.0));
     }
 }
+
+/// Resolve a number-or-signal parameter into an [`Input`]; a `Constant` signal becomes its
+/// number.
+pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
+    match v {
+        NumOrSignal::Num(x) => Ok(Input::Const(x)),
+        NumOrSignal::Signal(n, _) => {
+            let i = sigs
+                .index(&n)
+                .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'")))?;
+            Ok(sigs.constant(i).map_or(Input::Sig(i), Input::Const))
+        }
+    }
+}

@@ -3,6 +3,7 @@
 
 use crate::error::{Error, ErrorKind, Result};
 use std::cell::RefCell;
+use crate::table::Table1D;
 use toml::de::{DeTable, DeValue};
 
 #[derive(Debug, Clone)]
@@ -511,6 +512,46 @@ pub fn nearest<'c>(word: &str, candidates: impl IntoIterator<Item = &'c str>) ->
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c)
 }
+
+pub fn table_entries(v: &SVal) -> Option<&Entries> {
+    match &v.v {
+        V::Table(t) => Some(t),
+        _ => None,
+    }
+}
+
+/// A `[key]` table of the document as an item (`None` when absent; an error when not a table).
+pub fn section<'a>(
+    doc: &'a Entries,
+    key: &'a str,
+    file: &'a str,
+) -> Result<Option<Item<'a>>> {
+    let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
+        return Ok(None);
+    };
+    let t = table_entries(v).ok_or_else(|| {
+        Error::model(format!("'{key}' must be a table: write [{key}]"))
+            .with_file(file)
+            .with_line(*line)
+    })?;
+    Ok(Some(Item::new(file, key, *line, t)))
+}
+
+/// A table of rows `[slip speed, value]` under `key` (speeds from >= 0, values >= 0), or the
+/// constant `default`.
+pub fn speed_table(item: &Item, key: &str, what: &str, default: f64) -> Result<Table1D> {
+    let Some(rows) = item.opt_rows(key, 2)? else {
+        return Ok(Table1D::constant(default));
+    };
+    if rows[0][0] < 0.0 {
+        return Err(item.err(Some(key), format!("speeds in {key} must be >= 0")));
+    }
+    if rows.iter().any(|r| r[1] < 0.0) {
+        return Err(item.err(Some(key), format!("{what} must be >= 0")));
+    }
+    Table1D::new(&rows).map_err(|m| item.err(Some(key), m))
+}
+
 
 #[cfg(test)]
 mod tests {

@@ -28,7 +28,7 @@
 //! mounts is not a degree of freedom of this template). Brake callipers react on the pitch axis.
 
 use crate::error::{Error, Result};
-use crate::model::section;
+use crate::spec::section;
 use crate::spec::{parse_document, Entries, Item, SVal, V};
 use std::path::Path;
 

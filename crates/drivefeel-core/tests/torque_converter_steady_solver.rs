@@ -229,7 +229,7 @@ fn errors_name_the_key_and_a_missing_root_is_reported() {
 #[test]
 fn density_from_the_oil_model() {
     let with_oil = BLOCK.replace("rho = 850.0", "oil = \"DexronVI\"\ntemperature = 80.0");
-    let rho_80 = drivefeel_core::oil::Oil::preset("DexronVI")
+    let rho_80 = drivefeel_core::elements::oil::Oil::preset("DexronVI")
         .unwrap()
         .density(80.0);
     let (a, b) = (params(BLOCK), params(&with_oil));

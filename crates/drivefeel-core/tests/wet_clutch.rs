@@ -2,7 +2,7 @@
 //! model, the energy audit of an engagement, cold against warm oil, film replenishment, and
 //! the Coulomb model against its closed form.
 
-use drivefeel_core::oil::Oil;
+use drivefeel_core::elements::oil::Oil;
 use drivefeel_core::{Model, SimOptions, SimResult};
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -420,7 +420,7 @@ fn open_drag_is_the_couette_torque_of_the_full_film() {
     let r = run(&src);
     let (a, b): (f64, f64) = (0.064, 0.085);
     let eta = Oil::preset("DexronVI").unwrap().eta(-10.0);
-    let phi = drivefeel_core::wet_clutch::phi_shear(8.8e-5 / 8.41e-6);
+    let phi = drivefeel_core::elements::friction::wet_clutch::phi_shear(8.8e-5 / 8.41e-6);
     let tv = 4.0 * PI * eta * 100.0 * (b.powi(4) - a.powi(4)) * phi / (2.0 * 8.8e-5);
     let (tau, tvis, mode) = (
         col(&r, "clutch.tau")[0],

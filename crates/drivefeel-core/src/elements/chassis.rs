@@ -44,7 +44,8 @@
 //! and right. The slips start at the free-rolling slip of the static load (`F_x = 0`).
 
 use super::tyre::{self, fx_many, Tyre};
-use super::{input, Ctx, Element, Power};
+use super::{Ctx, Element, Power};
+use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{Input, Signals};

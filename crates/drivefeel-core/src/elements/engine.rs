@@ -25,7 +25,8 @@
 //! output is negative (`v -> (kp + ki T_aw) e` while `f_idle = 0`), so the idle term is exactly
 //! zero there; at idle with a load the integral holds the torque with zero steady error.
 
-use super::{input, Ctx, Element, Power};
+use super::{Ctx, Element, Power};
+use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{Input, Signals};

@@ -12,8 +12,11 @@ pub mod compliance;
 pub mod constraints;
 pub mod differential;
 pub mod engine;
+pub mod friction;
+pub mod lossy_gear;
 pub mod inertia;
 pub mod mounts;
+pub mod oil;
 pub mod planetary;
 pub mod quantities;
 pub mod shaft;
@@ -26,8 +29,8 @@ pub mod tyre;
 
 use crate::error::Result;
 use crate::network::{Domain, NetBuilder, Network, Row};
-use crate::signals::{Input, Signals};
-use crate::spec::{Item, NumOrSignal};
+use crate::signals::Signals;
+use crate::spec::Item;
 
 /// What an element sees during an evaluation.
 pub struct Ctx<'a> {
@@ -113,20 +116,6 @@ pub trait Element: Send + Sync {
     /// The parameter that holds the initial speed (for messages).
     fn speed_key(&self) -> &'static str {
         "w_start"
-    }
-}
-
-/// Resolve a number-or-signal parameter into an [`Input`]; a `Constant` signal becomes its
-/// number.
-pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
-    match v {
-        NumOrSignal::Num(x) => Ok(Input::Const(x)),
-        NumOrSignal::Signal(n, _) => {
-            let i = sigs
-                .index(&n)
-                .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'")))?;
-            Ok(sigs.constant(i).map_or(Input::Sig(i), Input::Const))
-        }
     }
 }
 

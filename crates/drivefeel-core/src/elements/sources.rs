@@ -9,7 +9,8 @@
 //!   or `tau_nominal w/w_nominal`; a negative `tau_nominal` with `TorqueDirection = false` is
 //!   a linear drag `-d w`.
 
-use super::{input, Ctx, Element, Power};
+use super::{Ctx, Element, Power};
+use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{Input, Signals};

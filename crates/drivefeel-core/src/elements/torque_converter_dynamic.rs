@@ -174,9 +174,9 @@ fn density(item: &Item) -> Result<f64> {
                 "give either 'rho' or an oil ('oil' / 'oil_viscosity' with 'temperature'), not both",
             ));
         }
-        let oil = crate::oil::parse_oil(item)?;
+        let oil = crate::elements::oil::parse_oil(item)?;
         let t = match item.raw("temperature").map(|(_, _, v)| v.as_f64()) {
-            Some(Some(t)) => crate::oil::check_temperature(item, t)?,
+            Some(Some(t)) => crate::elements::oil::check_temperature(item, t)?,
             Some(None) => {
                 return Err(item.err(
                     Some("temperature"),

@@ -34,7 +34,7 @@
 //! ideal table (`[[0, 1, 1, 0, 0]]`) has no loop and is eliminated like `IdealGear`.
 
 use crate::error::Result;
-use crate::friction::Mode;
+use crate::elements::friction::Mode;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::spec::Item;
 use crate::table::Table1D;

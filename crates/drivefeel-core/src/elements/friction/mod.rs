@@ -35,15 +35,18 @@
 //! clutch's optional torsional damper is a separate element (elements/torsional_damper.rs)
 //! between an internal hub node and flange_b, which `model.rs` takes from `damper`.
 
-use crate::actuator::{Actuator, Piston};
+pub mod actuator;
+pub mod wet_clutch;
+
+use crate::elements::friction::actuator::{Actuator, Piston};
 use crate::elements::torsional_damper::TorsionalDamper;
-use crate::elements::{input, two_flanges};
+use crate::elements::two_flanges;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{Input, Signals};
-use crate::spec::Item;
+use crate::signals::{input, Input, Signals};
+use crate::spec::{speed_table, Item};
 use crate::table::Table1D;
-use crate::wet_clutch::{WetClutch, WetModel};
+use crate::elements::friction::wet_clutch::{WetClutch, WetModel};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
@@ -197,21 +200,6 @@ pub fn parse(
     }))
 }
 
-/// A table of rows `[slip speed, value]` under `key` (speeds from >= 0, values >= 0), or the
-/// constant `default`.
-pub fn speed_table(item: &Item, key: &str, what: &str, default: f64) -> Result<Table1D> {
-    let Some(rows) = item.opt_rows(key, 2)? else {
-        return Ok(Table1D::constant(default));
-    };
-    if rows[0][0] < 0.0 {
-        return Err(item.err(Some(key), format!("speeds in {key} must be >= 0")));
-    }
-    if rows.iter().any(|r| r[1] < 0.0) {
-        return Err(item.err(Some(key), format!("{what} must be >= 0")));
-    }
-    Table1D::new(&rows).map_err(|m| item.err(Some(key), m))
-}
-
 /// `BearingFriction`: `tau_pos` rows `[w, tau]` (default `[[0, 1]]`, MSL), `peak`. It is a
 /// brake with `cgeo fn mu(|w|) = tau_pos(|w|)` that is always engaged.
 fn parse_bearing(item: &Item, net: &mut NetBuilder) -> Result<Friction> {
@@ -253,7 +241,7 @@ fn parse_bearing(item: &Item, net: &mut NetBuilder) -> Result<Friction> {
 /// `WetClutch`: the physics is parsed by wet_clutch.rs; as a friction element it is a clutch
 /// with `cgeo = n R_m` (Coulomb model: `fn = max(F_app, 0)`).
 fn parse_wet(item: &Item, net: &mut NetBuilder, sigs: &Signals) -> Result<Friction> {
-    let w = crate::wet_clutch::parse(item, sigs)?;
+    let w = crate::elements::friction::wet_clutch::parse(item, sigs)?;
     let rel_start = item.f64_or("phi_rel_start", 0.0)?;
     item.finish(&["type", "name"])?;
     let d = Domain::Rotational;

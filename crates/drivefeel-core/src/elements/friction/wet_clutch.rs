@@ -44,10 +44,10 @@
 //! States (after the element states in `y`): `p / 1e5` (bar) and, hydrodynamic, `h / h0`
 //! (the scaled states keep the integrator's absolute tolerance meaningful).
 
-use crate::actuator::{PStart, P_SCALE};
-use crate::elements::input;
+use crate::elements::friction::actuator::{PStart, P_SCALE};
+use crate::signals::input;
 use crate::error::Result;
-use crate::oil::{self, OilState};
+use crate::elements::oil::{self, OilState};
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 use crate::table::Table1D;
@@ -132,7 +132,7 @@ pub fn parse(item: &Item, sigs: &Signals) -> Result<WetClutch> {
     let p_cmd = input(item, "pressure", pv, sigs)?;
     let tau_act = item.positive_or("tau_act", 0.01)?;
     let p_start = PStart::parse(item, "p_start")?;
-    let mu = crate::friction::speed_table(item, "mu_pos", "friction coefficients", 0.12)?;
+    let mu = crate::spec::speed_table(item, "mu_pos", "friction coefficients", 0.12)?;
     let open_drag = item.opt_bool("open_drag")?.unwrap_or(false);
     let peak = item.f64_or("peak", 1.0)?;
     if peak < 1.0 {
