@@ -11,7 +11,7 @@ pub mod elements;
 pub mod error;
 pub mod hybrid;
 pub mod integrator;
-pub mod jacobian;
+
 pub mod linalg;
 pub mod linearize;
 pub mod model;

@@ -2,10 +2,10 @@
 //! elimination, outputs and the initial state.
 
 use crate::elements;
-use crate::error::{Error, Result};
 use crate::elements::friction;
-use crate::hybrid::{OutputSrc, System, SystemParts};
 use crate::elements::lossy_gear::{self, LossyGear};
+use crate::error::{Error, Result};
+use crate::hybrid::{OutputSrc, System, SystemParts};
 use crate::network::{NetBuilder, Row};
 use crate::signals::{self, Signals};
 use crate::spec::{parse_document, section, table_entries, Entries, Item, SVal, V};

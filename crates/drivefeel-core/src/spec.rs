@@ -2,8 +2,8 @@
 //! accessors that turn every mistake into an error naming file, line, element and key.
 
 use crate::error::{Error, ErrorKind, Result};
-use std::cell::RefCell;
 use crate::table::Table1D;
+use std::cell::RefCell;
 use toml::de::{DeTable, DeValue};
 
 #[derive(Debug, Clone)]
@@ -521,11 +521,7 @@ pub fn table_entries(v: &SVal) -> Option<&Entries> {
 }
 
 /// A `[key]` table of the document as an item (`None` when absent; an error when not a table).
-pub fn section<'a>(
-    doc: &'a Entries,
-    key: &'a str,
-    file: &'a str,
-) -> Result<Option<Item<'a>>> {
+pub fn section<'a>(doc: &'a Entries, key: &'a str, file: &'a str) -> Result<Option<Item<'a>>> {
     let Some((_, line, v)) = doc.iter().find(|(k, _, _)| k == key) else {
         return Ok(None);
     };
@@ -551,7 +547,6 @@ pub fn speed_table(item: &Item, key: &str, what: &str, default: f64) -> Result<T
     }
     Table1D::new(&rows).map_err(|m| item.err(Some(key), m))
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -6,7 +6,7 @@
 //! velocity its rows do not declare) shows as a difference here. Also: the pattern covers
 //! every nonzero entry.
 
-use drivefeel_core::jacobian::fd_step;
+use drivefeel_core::hybrid::structure::fd_step;
 use drivefeel_core::Model;
 use std::path::PathBuf;
 

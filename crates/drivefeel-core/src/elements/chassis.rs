@@ -45,9 +45,9 @@
 
 use super::tyre::{self, fx_many, Tyre};
 use super::{Ctx, Element, Power};
-use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 

@@ -26,9 +26,9 @@
 //! zero there; at idle with a load the integral holds the torque with zero steady error.
 
 use super::{Ctx, Element, Power};
-use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::{Item, NumOrSignal};
 use crate::table::Table1D;

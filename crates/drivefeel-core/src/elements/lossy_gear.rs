@@ -33,8 +33,8 @@
 //! eliminated, and `hybrid.rs` solves the loop `tau_loss = alpha tau_a + beta` exactly. An
 //! ideal table (`[[0, 1, 1, 0, 0]]`) has no loop and is eliminated like `IdealGear`.
 
-use crate::error::Result;
 use crate::elements::friction::Mode;
+use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::spec::Item;
 use crate::table::Table1D;

@@ -13,8 +13,8 @@ pub mod constraints;
 pub mod differential;
 pub mod engine;
 pub mod friction;
-pub mod lossy_gear;
 pub mod inertia;
+pub mod lossy_gear;
 pub mod mounts;
 pub mod oil;
 pub mod planetary;
@@ -116,6 +116,12 @@ pub trait Element: Send + Sync {
     /// The parameter that holds the initial speed (for messages).
     fn speed_key(&self) -> &'static str {
         "w_start"
+    }
+}
+
+impl Clone for Box<dyn Element> {
+    fn clone(&self) -> Self {
+        self.clone_box()
     }
 }
 

@@ -20,8 +20,8 @@
 //! or `oil_viscosity = [[T1, nu1], [T2, nu2]]` (degC, mm^2/s) with `oil_density` (kg/m^3 at
 //! 15 degC) and `oil_expansion` (1/K, default 7e-4); `temperature` (degC, number or signal).
 
-use crate::signals::input;
 use crate::error::Result;
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 

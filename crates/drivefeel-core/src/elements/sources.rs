@@ -10,9 +10,9 @@
 //!   a linear drag `-d w`.
 
 use super::{Ctx, Element, Power};
-use crate::signals::input;
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 

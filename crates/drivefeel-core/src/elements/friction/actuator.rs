@@ -24,8 +24,8 @@
 //! paper's launch (section 4.3) starts with the brake released against the converter's creep
 //! torque, which the wheel brake reproduces.
 
-use crate::signals::input;
 use crate::error::Result;
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::{Item, V};
 

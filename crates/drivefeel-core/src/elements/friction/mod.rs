@@ -39,6 +39,7 @@ pub mod actuator;
 pub mod wet_clutch;
 
 use crate::elements::friction::actuator::{Actuator, Piston};
+use crate::elements::friction::wet_clutch::{WetClutch, WetModel};
 use crate::elements::torsional_damper::TorsionalDamper;
 use crate::elements::two_flanges;
 use crate::error::Result;
@@ -46,7 +47,6 @@ use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{input, Input, Signals};
 use crate::spec::{speed_table, Item};
 use crate::table::Table1D;
-use crate::elements::friction::wet_clutch::{WetClutch, WetModel};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {

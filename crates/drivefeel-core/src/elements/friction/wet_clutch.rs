@@ -45,9 +45,9 @@
 //! (the scaled states keep the integrator's absolute tolerance meaningful).
 
 use crate::elements::friction::actuator::{PStart, P_SCALE};
-use crate::signals::input;
-use crate::error::Result;
 use crate::elements::oil::{self, OilState};
+use crate::error::Result;
+use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 use crate::table::Table1D;

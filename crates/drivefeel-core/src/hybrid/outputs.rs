@@ -1,0 +1,79 @@
+//! Output columns: where each comes from and its value at a state.
+
+use super::System;
+use crate::elements::friction::Mode;
+use crate::elements::Ctx;
+
+impl System {
+    /// Set the output columns.
+    pub fn set_outputs(&mut self, outputs: Vec<(String, OutputSrc)>) {
+        self.outputs_need_rhs = outputs.iter().any(|(_, src)| match *src {
+            OutputSrc::Element(e, q) => self.elements[e].output_needs_rhs(q),
+            OutputSrc::Friction(i, q) => self.frictions[i].output_needs_rhs(q),
+            OutputSrc::Gear(..) => true,
+            OutputSrc::Quad(_) | OutputSrc::Signal(_) => false,
+        });
+        self.outputs = outputs;
+    }
+
+    /// Output values at `(t, y)`, appended to `out` in the order of `self.outputs`.
+    pub fn outputs_at(&self, t: f64, y: &[f64], out: &mut Vec<f64>) {
+        let ws = &mut *self.ws.borrow_mut();
+        ws.has_base = false;
+        let mut dy = std::mem::take(&mut ws.dy);
+        if self.outputs_need_rhs {
+            self.eval_forces_only(t, y, &mut dy, ws);
+        } else {
+            // accelerations are not asked for: zeros keep a stale value out of any output
+            ws.signals(&self.signals, t, self.t_seg);
+            dy.fill(0.0);
+        }
+        let n = self.n_u;
+        let ctx = Ctx {
+            t,
+            u: &y[..n],
+            ud: &dy[..n],
+            sig: &ws.sig,
+            derivs: true,
+        };
+        for (_, src) in &self.outputs {
+            let v = match *src {
+                OutputSrc::Element(e, q) => {
+                    self.elements[e].output(q, &ctx, &y[self.elem_states(e)])
+                }
+                OutputSrc::Friction(i, q) => {
+                    let fr = &self.frictions[i];
+                    let v = fr.g.dot(&y[..n]);
+                    let a = fr.g.dot(&dy[..n]);
+                    let tau = if !fr.output_needs_rhs(q) {
+                        f64::NAN // not used by this quantity
+                    } else if fr.mode == Mode::Stuck {
+                        ws.lam[i]
+                    } else {
+                        fr.sliding_torque(v, &ws.sig, fr.xs(y))
+                    };
+                    fr.output(q, v, a, tau, &ws.sig, fr.xs(y))
+                }
+                OutputSrc::Quad(k) => y[self.off_probe + k],
+                OutputSrc::Signal(s) => ws.sig[s],
+                OutputSrc::Gear(j, q) => {
+                    let g = &self.gears[j];
+                    g.output(q, g.g.dot(&y[..n]), ws.tau_a[j], ws.loss[j])
+                }
+            };
+            out.push(v);
+        }
+        ws.dy = dy;
+    }
+}
+
+/// Where an output column comes from.
+#[derive(Debug, Clone)]
+pub enum OutputSrc {
+    Element(usize, usize),
+    Friction(usize, usize),
+    /// An integrated angle or position (an extra state, `d/dt = row . u`).
+    Quad(usize),
+    Signal(usize),
+    Gear(usize, usize),
+}
