@@ -33,7 +33,7 @@
 //! eliminated, and `hybrid.rs` solves the loop `tau_loss = alpha tau_a + beta` exactly. An
 //! ideal table (`[[0, 1, 1, 0, 0]]`) has no loop and is eliminated like `IdealGear`.
 
-use crate::elements::friction::Mode;
+use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, Switching};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::spec::Item;
@@ -268,7 +268,7 @@ impl LossyGear {
 
     /// Stuck: excess of the lock torque over the holding range (> 0 breaks away) and the
     /// direction it slides in.
-    pub fn excess(&self, tau_a: f64, sa: f64) -> (f64, Mode) {
+    fn lock_excess(&self, tau_a: f64, sa: f64) -> (f64, Mode) {
         let (lo, hi) = self.coeffs(0.0).hold_range(tau_a);
         if sa - hi >= lo - sa {
             (sa - hi, Mode::Forward)
@@ -279,7 +279,7 @@ impl LossyGear {
 
     /// Three roots, positive while the mode holds: sliding [slip, driving side, 1];
     /// stuck [upper hold margin, lower hold margin, 1].
-    pub fn roots(&self, w: f64, tau_a: f64, loss: f64, r: &mut [f64]) {
+    fn gear_roots(&self, w: f64, tau_a: f64, loss: f64, r: &mut [f64]) {
         let valid = |x: f64| if x == 0.0 { f64::MIN_POSITIVE } else { x };
         match self.mode {
             Mode::Forward | Mode::Backward => {
@@ -317,6 +317,68 @@ impl LossyGear {
     /// `phi` (angle of flange_a relative to the support) on request.
     pub fn integrated(&self, q: &str) -> Option<(Row, f64)> {
         (q == "phi").then(|| (self.g.clone(), self.phi_start))
+    }
+}
+
+impl Switching for LossyGear {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+    fn slip_row(&self) -> &Row {
+        &self.g
+    }
+    fn states<'a>(&self, _y: &'a [f64]) -> &'a [f64] {
+        &[]
+    }
+    fn mode_code(&self, _sig: &[f64], _xs: &[f64]) -> f64 {
+        self.mode.code()
+    }
+
+    /// A candidate for the lock when `w_a` is at 0 (within `1e-10 scale`): at the first event
+    /// any `w_a` at 0; sliding, when it has reached 0 from its direction; stuck, always.
+    fn start_event(&mut self, ev: &EventStart) -> Result<bool> {
+        let w = self.g.dot(ev.u);
+        let vtol = 1e-10 * ev.scale;
+        self.v_hyst = 1e-12 * ev.scale;
+        let at_zero = if ev.initial {
+            w.abs() <= vtol
+        } else {
+            match self.mode {
+                Mode::Forward | Mode::Backward => self.mode.dir() * w <= vtol,
+                _ => true,
+            }
+        };
+        if !at_zero && (ev.initial || self.mode == Mode::Stuck) {
+            self.mode = if w > 0.0 {
+                Mode::Forward
+            } else {
+                Mode::Backward
+            };
+        }
+        Ok(at_zero)
+    }
+    fn stick(&mut self) {
+        self.mode = Mode::Stuck;
+    }
+    fn excess(&self, lam: Multipliers, _sig: &[f64], _xs: &[f64]) -> (f64, Mode) {
+        self.lock_excess(lam[0], lam[1])
+    }
+    fn excess_nudge(&self, lam: Multipliers, _sig: &[f64], _xs: &[f64]) -> f64 {
+        1e-9 * (lam[0].abs() + lam[1].abs())
+    }
+    /// Sliding starts with flange_a driving; the quadrant settles after (hybrid/events.rs).
+    fn release(&mut self, dir: Mode) {
+        self.mode = dir;
+        self.a_drives = true;
+    }
+    fn settled(&mut self, lam: Multipliers) {
+        self.tau_hyst = 1e-9 * (1.0 + lam[0].abs() + lam[1].abs());
+    }
+    fn roots(&self, c: &SwitchCtx, lam: Multipliers, r: &mut [f64]) {
+        self.gear_roots(self.g.dot(c.u), lam[0], lam[1], r);
     }
 }
 

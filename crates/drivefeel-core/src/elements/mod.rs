@@ -22,6 +22,7 @@ pub mod quantities;
 pub mod shaft;
 pub mod sources;
 pub mod spring_damper;
+pub mod switching;
 pub mod torque_converter;
 pub mod torque_converter_dynamic;
 pub mod torsional_damper;

@@ -5,6 +5,7 @@
 
 use super::structure::SparseCols;
 use super::{Active, System};
+use crate::elements::switching::Multipliers;
 use crate::error::{Error, Result};
 use crate::network::Row;
 use nalgebra::DMatrix;
@@ -141,20 +142,16 @@ impl System {
         }
     }
 
-    /// Evaluate the rhs at `(t, y)`: the constraint torques per friction element, the rhs, and
-    /// per lossy gear `(tau_a, tau_loss)`.
-    pub(super) fn lambdas(&self, t: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<(f64, f64)>) {
+    /// Evaluate the rhs at `(t, y)`: the multipliers of every switching device (see
+    /// [`System::device`]) and the rhs.
+    pub(super) fn multipliers(&self, t: f64, y: &[f64]) -> (Vec<Multipliers>, Vec<f64>) {
         let ws = &mut *self.ws.borrow_mut();
         ws.has_base = false;
         let mut dy = vec![0.0; self.n_y];
         self.eval(t, y, &mut dy, ws);
-        let gl = ws
-            .tau_a
-            .iter()
-            .zip(&ws.loss)
-            .map(|(a, l)| (*a, *l))
-            .collect();
-        (ws.lam.clone(), dy, gl)
+        let mut lam: Vec<Multipliers> = ws.lam.iter().map(|&l| [l, 0.0]).collect();
+        lam.extend(ws.tau_a.iter().zip(&ws.loss).map(|(&a, &l)| [a, l]));
+        (lam, dy)
     }
 
     /// `u <- u - P G u`: the nearest velocities (in the kinetic-energy metric) that satisfy the

@@ -3,7 +3,8 @@
 //! a redundant stuck row (see the module documentation of `hybrid`).
 
 use super::{Active, System, Workspace};
-use crate::elements::friction::{Kind, Mode};
+use crate::elements::friction::Kind;
+use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {

@@ -3,7 +3,7 @@
 //! work, integrated by `simulate.rs` outside the integrator's state.
 
 use super::System;
-use crate::elements::friction::Mode;
+use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {

@@ -1,12 +1,15 @@
-//! Root functions and the event iteration: at an event the friction elements and lossy gears
-//! that may stick are tried as stuck, the worst violation of a holding range is released,
-//! and so on until every stuck element holds and every released one accelerates in its
-//! sliding direction.
+//! Root functions and the event iteration over the switching devices
+//! (elements/switching.rs): at an event the devices that may stick are tried as stuck, the
+//! worst violation of a holding range is released, and so on until every stuck device holds
+//! and every released one accelerates in its sliding direction.
 
 use super::{EventOutcome, System};
-use crate::elements::friction::{Kind, Mode};
+use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, N_ROOTS};
 use crate::elements::Ctx;
 use crate::error::{Error, Result};
+
+/// A device's mode and mode code before an event.
+type Before = (Mode, f64);
 
 impl System {
     pub fn roots(&self, t: f64, y: &[f64], r: &mut [f64]) {
@@ -38,34 +41,27 @@ impl System {
             let (ro, ro1) = (self.elem_root_off[e], self.elem_root_off[e + 1]);
             el.roots(&ctx, &y[self.elem_states(e)], &mut r[ro..ro1]);
         }
-        for (i, fr) in self.frictions.iter().enumerate() {
-            let ro = self.fric_root_off + 3 * i;
-            fr.roots(
-                fr.g.dot(u),
-                ws.lam[i],
-                &ws.sig,
-                fr.xs(y),
-                &mut r[ro..ro + 3],
-            );
-        }
-        for (j, g) in self.gears.iter().enumerate() {
-            let ro = self.gear_root_off + 3 * j;
-            g.roots(g.g.dot(u), ws.tau_a[j], ws.loss[j], &mut r[ro..ro + 3]);
+        let nf = self.frictions.len();
+        for k in 0..self.n_devices() {
+            let d = self.device(k);
+            let lam = match k < nf {
+                true => [ws.lam[k], 0.0],
+                false => [ws.tau_a[k - nf], ws.loss[k - nf]],
+            };
+            let c = SwitchCtx {
+                u,
+                sig: &ws.sig,
+                xs: d.states(y),
+            };
+            let ro = self.switch_root_off + N_ROOTS * k;
+            d.roots(&c, lam, &mut r[ro..ro + N_ROOTS]);
         }
     }
 
     /// Which element owns root `idx` (for messages).
     pub fn root_owner(&self, idx: usize) -> String {
-        if idx >= self.gear_root_off {
-            if let Some(g) = self.gears.get((idx - self.gear_root_off) / 3) {
-                return g.name.clone();
-            }
-        }
-        if idx >= self.fric_root_off {
-            let i = (idx - self.fric_root_off) / 3;
-            if let Some(f) = self.frictions.get(i) {
-                return f.name.clone();
-            }
+        if let Some((k, _)) = self.fired_device(idx) {
+            return self.device(k).name().to_string();
         }
         for (e, el) in self.elements.iter().enumerate() {
             let ro = self.elem_root_off[e];
@@ -76,20 +72,28 @@ impl System {
         String::from("?")
     }
 
+    /// The switching device and its root number for root `idx`, if a device owns it.
+    fn fired_device(&self, idx: usize) -> Option<(usize, usize)> {
+        let o = self.switch_root_off;
+        (idx >= o && idx < o + N_ROOTS * self.n_devices())
+            .then(|| ((idx - o) / N_ROOTS, (idx - o) % N_ROOTS))
+    }
+
     /// Pick the driving side of every sliding lossy gear so that it agrees with the `tau_a` it
     /// produces (msl_cases.md §3.4: solve for both assumptions, keep the consistent one).
-    pub(super) fn settle_quadrants(&mut self, t: f64, y: &[f64]) -> Result<()> {
+    fn settle_quadrants(&mut self, t: f64, y: &[f64]) -> Result<()> {
         let n = self.n_u;
-        let ng = self.gears.len();
-        for _ in 0..(2 * ng + 2) {
-            let (_, _, gl) = self.lambdas(t, y);
+        let nf = self.frictions.len();
+        for _ in 0..(2 * self.gears.len() + 2) {
+            let (lam, _) = self.multipliers(t, y);
             let mut flipped = false;
             for (j, g) in self.gears.iter_mut().enumerate() {
-                if !matches!(g.mode, Mode::Forward | Mode::Backward) {
+                if !g.mode.sliding() {
                     continue;
                 }
-                let te = g.tau_eta(g.g.dot(&y[..n]), gl[j].0);
-                let tol = 1e-9 * (1.0 + gl[j].0.abs() + gl[j].1.abs());
+                let [ta, sa] = lam[nf + j];
+                let te = g.tau_eta(g.g.dot(&y[..n]), ta);
+                let tol = 1e-9 * (1.0 + ta.abs() + sa.abs());
                 let ok = if g.a_drives { te >= -tol } else { te <= tol };
                 if !ok {
                     g.a_drives = !g.a_drives;
@@ -111,11 +115,10 @@ impl System {
         .with_element(names.first().copied().unwrap_or("?")))
     }
 
-    /// Settle the friction modes at an event at `t` and make `y` consistent with them.
+    /// Settle the modes at an event at `t` and make `y` consistent with them.
     /// `initial`: the first call, where no previous mode exists (MSL mode = unknown).
-    /// `fired`: the root that stopped the integrator, if any. A stuck element whose capacity
-    /// root fired breaks away even when, at the located instant, its torque sits a rounding
-    /// error inside the capacity (else the root would fire again and again at the same time).
+    /// `fired`: the root that stopped the integrator, if any (see
+    /// [`crate::elements::switching::Switching::excess_nudge`]).
     pub fn handle_event(
         &mut self,
         t: f64,
@@ -123,193 +126,163 @@ impl System {
         initial: bool,
         fired: Option<usize>,
     ) -> Result<EventOutcome> {
-        let fired_fric = fired
-            .filter(|&i| {
-                i >= self.fric_root_off && i < self.fric_root_off + 3 * self.frictions.len()
-            })
-            .map(|i| ((i - self.fric_root_off) / 3, (i - self.fric_root_off) % 3));
-        let fired_gear = fired
-            .filter(|&i| i >= self.gear_root_off && i < self.gear_root_off + 3 * self.gears.len())
-            .map(|i| ((i - self.gear_root_off) / 3, (i - self.gear_root_off) % 3));
-        let n = self.n_u;
+        let fired = fired.and_then(|i| self.fired_device(i));
         // mode codes before the event use the signals' left limits
         let mut sig = vec![0.0; self.signals.len()];
         self.signals
             .eval(t, if initial { t } else { self.t_seg }, &mut sig);
-        let old: Vec<Mode> = self.frictions.iter().map(|f| f.mode).collect();
-        let old_codes: Vec<f64> = self
-            .frictions
-            .iter()
-            .map(|f| f.mode_code(&sig, f.xs(y)))
+        let before: Vec<Before> = (0..self.n_devices())
+            .map(|k| {
+                let d = self.device(k);
+                (d.mode(), d.mode_code(&sig, d.states(y)))
+            })
             .collect();
-        let old_gear: Vec<Mode> = self.gears.iter().map(|g| g.mode).collect();
         self.t_seg = t;
         self.signals.eval(t, t, &mut sig);
-        // A normal force exactly 0 at the event engages or not by its right limit (a ramp
-        // that starts here engages now, not one root later at the same instant).
+        let mut cand = self.start_devices(t, y, initial, &sig)?;
+        let (started, ke_loss) = self.settle_stuck(t, y, &mut cand, &before, fired, &sig)?;
+        self.check_started(t, y, &started)?;
+        let el_changes = self.element_events(t, y, &sig);
+        let mut changes = self.mode_changes(initial, &before, &sig, y);
+        changes.extend(el_changes);
+        Ok(EventOutcome { changes, ke_loss })
+    }
+
+    /// Each device's start of the event: whether it is a candidate for sticking.
+    fn start_devices(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        initial: bool,
+        sig: &[f64],
+    ) -> Result<Vec<bool>> {
+        let n = self.n_u;
         let mut sig_right = vec![0.0; sig.len()];
         self.signals
             .eval(t + 1e-12 * t.abs().max(1.0), t, &mut sig_right);
         let scale = 1.0 + y[..n].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let vtol = 1e-10 * scale;
-        let nf = self.frictions.len();
-        let ng = self.gears.len();
-        let mut cand = vec![false; nf];
-        for (i, fr) in self.frictions.iter_mut().enumerate() {
-            let v = fr.g.dot(&y[..n]);
-            let xs = &y[fr.state_off..fr.state_off + fr.n_states()];
-            let engaged = if fr.f_norm(&sig, xs) == 0.0 {
-                fr.engaged(&sig_right, xs)
-            } else {
-                fr.engaged(&sig, xs)
+        let mut cand = vec![false; self.n_devices()];
+        for (k, c) in cand.iter_mut().enumerate() {
+            let d = self.device_mut(k);
+            let ev = EventStart {
+                t,
+                initial,
+                u: &y[..n],
+                sig,
+                sig_right: &sig_right,
+                xs: d.states(y),
+                scale,
             };
-            fr.engaged_flag = engaged;
-            fr.v_hyst = 1e-12 * scale;
-            let at_zero = if initial {
-                v.abs() <= vtol
-            } else {
-                match fr.mode {
-                    Mode::Forward | Mode::Backward => fr.mode.dir() * v <= vtol,
-                    Mode::Stuck => true,
-                    Mode::Free => v.abs() <= vtol,
-                }
-            };
-            if fr.kind == Kind::OneWayClutch {
-                if initial && v < -vtol {
-                    return Err(Error::solver(
-                        t,
-                        format!("one-way clutch starts with negative relative speed w_rel = {v} (it must be >= 0)"),
-                    )
-                    .with_element(&fr.name));
-                }
-                if at_zero || v <= vtol {
-                    cand[i] = true;
-                } else {
-                    fr.mode = Mode::Forward;
-                }
-            } else if !engaged {
-                fr.mode = Mode::Free;
-            } else if at_zero {
-                cand[i] = true;
-            } else {
-                fr.mode = if v > 0.0 {
-                    Mode::Forward
-                } else {
-                    Mode::Backward
-                };
-            }
+            *c = d.start_event(&ev)?;
         }
-        // lossy gears: stuck candidates where w_a is at 0, else sliding on
-        let mut gcand = vec![false; ng];
-        for (j, g) in self.gears.iter_mut().enumerate() {
-            let w = g.g.dot(&y[..n]);
-            g.v_hyst = 1e-12 * scale;
-            let at_zero = if initial {
-                w.abs() <= vtol
-            } else {
-                match g.mode {
-                    Mode::Forward | Mode::Backward => g.mode.dir() * w <= vtol,
-                    _ => true,
-                }
-            };
-            if at_zero {
-                gcand[j] = true;
-            } else if initial || g.mode == Mode::Stuck {
-                g.mode = if w > 0.0 {
-                    Mode::Forward
-                } else {
-                    Mode::Backward
-                };
-            }
-        }
-        let mut started = vec![false; nf];
-        let mut gstarted = vec![false; ng];
-        let mut iterations = 0;
+        Ok(cand)
+    }
+
+    /// Try the candidates as stuck and release the worst violation of a holding range until
+    /// every stuck device holds. Returns which devices started to slide and the kinetic
+    /// energy the projections removed.
+    fn settle_stuck(
+        &mut self,
+        t: f64,
+        y: &mut [f64],
+        cand: &mut [bool],
+        before: &[Before],
+        fired: Option<(usize, usize)>,
+        sig: &[f64],
+    ) -> Result<(Vec<bool>, f64)> {
+        let nd = self.n_devices();
+        let mut started = vec![false; nd];
         let mut ke_loss = 0.0;
-        loop {
-            let stuck: Vec<usize> = (0..nf).filter(|&i| cand[i]).collect();
-            let locked: Vec<usize> = (0..ng).filter(|&j| gcand[j]).collect();
-            for &i in &stuck {
-                self.frictions[i].mode = Mode::Stuck;
-            }
-            for &j in &locked {
-                self.gears[j].mode = Mode::Stuck;
-            }
-            self.set_stuck(stuck.clone(), locked.clone(), t)?;
+        for iterations in 0.. {
+            self.stick_candidates(t, cand)?;
             // Project the velocities onto the candidate constraints before judging them: the
-            // torques are then those of the state the integrator restarts from, and an element
+            // torques are then those of the state the integrator restarts from, and a device
             // released below starts from a slip of exactly 0 (to rounding). The projection is
             // momentum-consistent; the kinetic energy it removes is dissipated.
             ke_loss += self.project(y);
             self.settle_quadrants(t, y)?;
-            let (lam, _, gl) = self.lambdas(t, y);
-            // the worst violation: (friction or gear, index, excess, direction)
-            let mut worst: Option<(bool, usize, f64, Mode)> = None;
-            for &i in &stuck {
-                let fr = &self.frictions[i];
-                let (mut ex, dir) = fr.excess(lam[i], &sig, fr.xs(y));
-                if old[i] == Mode::Stuck && matches!(fired_fric, Some((k, 0 | 1)) if k == i) {
-                    ex += 1e-9 * (lam[i].abs() + fr.capacity(&sig, fr.xs(y)));
-                }
-                if ex > 0.0 && worst.is_none_or(|w| ex > w.2) {
-                    worst = Some((false, i, ex, dir));
-                }
-            }
-            for &j in &locked {
-                let (ta, sa) = gl[j];
-                let (mut ex, dir) = self.gears[j].excess(ta, sa);
-                if old_gear[j] == Mode::Stuck && matches!(fired_gear, Some((k, 0 | 1)) if k == j) {
-                    ex += 1e-9 * (ta.abs() + sa.abs());
-                }
-                if ex > 0.0 && worst.is_none_or(|w| ex > w.2) {
-                    worst = Some((true, j, ex, dir));
-                }
-            }
-            let Some((is_gear, i, _, dir)) = worst else {
+            let (lam, _) = self.multipliers(t, y);
+            let Some((k, dir)) = self.worst_violation(cand, &lam, before, fired, sig, y) else {
                 break;
             };
-            if is_gear {
-                gcand[i] = false;
-                gstarted[i] = true;
-                self.gears[i].mode = dir;
-                self.gears[i].a_drives = true;
-            } else {
-                cand[i] = false;
-                started[i] = true;
-                self.frictions[i].mode = dir;
-            }
-            iterations += 1;
-            if iterations > nf + ng + 1 {
-                return Err(self.unsettled(t, &started, &gstarted));
+            cand[k] = false;
+            started[k] = true;
+            self.device_mut(k).release(dir);
+            if iterations + 1 > nd + 1 {
+                return Err(self.unsettled(t, &started));
             }
         }
-        // Elements that start to slide must accelerate in their sliding direction.
-        let (_, dy, gl) = self.lambdas(t, y);
+        Ok((started, ke_loss))
+    }
+
+    /// Make the candidates stuck and form the mode's constraints.
+    fn stick_candidates(&mut self, t: f64, cand: &[bool]) -> Result<()> {
+        let nf = self.frictions.len();
+        for k in (0..cand.len()).filter(|&k| cand[k]) {
+            self.device_mut(k).stick();
+        }
+        let stuck: Vec<usize> = (0..nf).filter(|&i| cand[i]).collect();
+        let locked: Vec<usize> = (nf..cand.len())
+            .filter(|&k| cand[k])
+            .map(|k| k - nf)
+            .collect();
+        self.set_stuck(stuck, locked, t)
+    }
+
+    /// The stuck candidate with the largest excess over its holding range, and the direction
+    /// it slides in.
+    fn worst_violation(
+        &self,
+        cand: &[bool],
+        lam: &[Multipliers],
+        before: &[Before],
+        fired: Option<(usize, usize)>,
+        sig: &[f64],
+        y: &[f64],
+    ) -> Option<(usize, Mode)> {
+        let mut worst: Option<(usize, f64, Mode)> = None;
+        for k in (0..cand.len()).filter(|&k| cand[k]) {
+            let d = self.device(k);
+            let xs = d.states(y);
+            let (mut ex, dir) = d.excess(lam[k], sig, xs);
+            if before[k].0 == Mode::Stuck && matches!(fired, Some((f, 0 | 1)) if f == k) {
+                ex += d.excess_nudge(lam[k], sig, xs);
+            }
+            if ex > 0.0 && worst.is_none_or(|w| ex > w.1) {
+                worst = Some((k, ex, dir));
+            }
+        }
+        worst.map(|(k, _, dir)| (k, dir))
+    }
+
+    /// Devices that start to slide must accelerate in their sliding direction; then every
+    /// device learns its settled multipliers.
+    fn check_started(&mut self, t: f64, y: &[f64], started: &[bool]) -> Result<()> {
+        let n = self.n_u;
+        let (lam, dy) = self.multipliers(t, y);
         let amax = dy[..n].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for i in (0..nf).filter(|&i| started[i]) {
-            let fr = &self.frictions[i];
-            let a = fr.g.dot(&dy[..n]);
-            if fr.mode.dir() * a < -1e-9 * (1.0 + amax) {
-                return Err(self.unsettled(t, &started, &gstarted));
+        for k in (0..started.len()).filter(|&k| started[k]) {
+            let d = self.device(k);
+            let a = d.slip_row().dot(&dy[..n]);
+            if d.mode().dir() * a < -1e-9 * (1.0 + amax) {
+                return Err(self.unsettled(t, started));
             }
         }
-        for j in (0..ng).filter(|&j| gstarted[j]) {
-            let g = &self.gears[j];
-            let a = g.g.dot(&dy[..n]);
-            if g.mode.dir() * a < -1e-9 * (1.0 + amax) {
-                return Err(self.unsettled(t, &started, &gstarted));
-            }
+        for (k, l) in lam.iter().enumerate() {
+            self.device_mut(k).settled(*l);
         }
-        for (j, g) in self.gears.iter_mut().enumerate() {
-            g.tau_hyst = 1e-9 * (1.0 + gl[j].0.abs() + gl[j].1.abs());
-        }
-        // modes of the elements' own (plastic compliances), on the settled velocities
-        let mut el_changes = Vec::new();
+        Ok(())
+    }
+
+    /// Modes of the elements' own (plastic compliances), on the settled velocities.
+    fn element_events(&mut self, t: f64, y: &[f64], sig: &[f64]) -> Vec<String> {
+        let n = self.n_u;
+        let mut changes = Vec::new();
         let ctx = Ctx {
             t,
             u: &y[..n],
             ud: &[],
-            sig: &sig,
+            sig,
             derivs: true,
         };
         for (e, el) in self.elements.iter_mut().enumerate() {
@@ -317,41 +290,38 @@ impl System {
             el.event(
                 &ctx,
                 &y[self.elem_off[e]..self.elem_off[e + 1]],
-                &mut el_changes,
+                &mut changes,
             );
         }
-        let mut changes = Vec::new();
-        for (i, fr) in self.frictions.iter().enumerate() {
-            let code = fr.mode_code(&sig, fr.xs(y));
-            if initial || fr.mode != old[i] || code != old_codes[i] {
-                changes.push(format!("{}: {} -> {}", fr.name, old_codes[i], code));
-            }
-        }
-        for (j, g) in self.gears.iter().enumerate() {
-            if initial || g.mode != old_gear[j] {
-                let before = if initial { 2.0 } else { old_gear[j].code() };
-                changes.push(format!("{}: {} -> {}", g.name, before, g.mode.code()));
-            }
-        }
-        changes.extend(el_changes);
-        Ok(EventOutcome { changes, ke_loss })
+        changes
     }
 
-    pub(super) fn unsettled(&self, t: f64, started: &[bool], gstarted: &[bool]) -> Error {
-        let mut names: Vec<&str> = self
-            .frictions
-            .iter()
-            .zip(started)
-            .filter(|(_, s)| **s)
-            .map(|(f, _)| f.name.as_str())
+    /// The event log's entries `name: old -> new` (the old code of the first event is 2,
+    /// MSL's "unknown").
+    fn mode_changes(
+        &self,
+        initial: bool,
+        before: &[Before],
+        sig: &[f64],
+        y: &[f64],
+    ) -> Vec<String> {
+        let mut changes = Vec::new();
+        for (k, &(mode, code)) in before.iter().enumerate() {
+            let d = self.device(k);
+            let now = d.mode_code(sig, d.states(y));
+            if initial || d.mode() != mode || now != code {
+                let old = if initial { 2.0 } else { code };
+                changes.push(format!("{}: {} -> {}", d.name(), old, now));
+            }
+        }
+        changes
+    }
+
+    fn unsettled(&self, t: f64, started: &[bool]) -> Error {
+        let names: Vec<&str> = (0..started.len())
+            .filter(|&k| started[k])
+            .map(|k| self.device(k).name())
             .collect();
-        names.extend(
-            self.gears
-                .iter()
-                .zip(gstarted)
-                .filter(|(_, s)| **s)
-                .map(|(g, _)| g.name.as_str()),
-        );
         Error::solver(
             t,
             format!(

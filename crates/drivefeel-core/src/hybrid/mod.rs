@@ -25,8 +25,9 @@ pub mod structure;
 
 pub use outputs::OutputSrc;
 
-use crate::elements::friction::{Friction, Mode};
+use crate::elements::friction::Friction;
 use crate::elements::lossy_gear::LossyGear;
+use crate::elements::switching::{Mode, Switching, N_ROOTS};
 use crate::elements::Element;
 use crate::network::Row;
 use crate::signals::Signals;
@@ -130,8 +131,8 @@ pub struct System {
     elem_root_off: Vec<usize>,
     /// The elements that declare root functions.
     root_elems: Vec<usize>,
-    fric_root_off: usize,
-    gear_root_off: usize,
+    /// The first root of the switching devices ([`System::device`]), `N_ROOTS` each.
+    switch_root_off: usize,
     n_roots_real: usize,
     probes: Vec<Row>,
     probe_starts: Vec<f64>,
@@ -225,7 +226,7 @@ impl System {
         let root_elems = (0..p.elements.len())
             .filter(|&e| p.elements[e].n_roots() > 0)
             .collect();
-        let fric_root_off = roff;
+        let switch_root_off = roff;
         // states owned by friction elements (the wet clutch's pressure and film)
         let mut frictions = p.frictions;
         for fr in frictions.iter_mut() {
@@ -236,9 +237,7 @@ impl System {
         // row then gives them, and they cost the Newton system little
         let off_probe = off;
         off += p.probes.len();
-        roff += 3 * frictions.len();
-        let gear_root_off = roff;
-        roff += 3 * p.gears.len();
+        roff += N_ROOTS * (frictions.len() + p.gears.len());
         let nf = frictions.len();
         let ng = p.gears.len();
         let ns = p.signals.len();
@@ -252,8 +251,7 @@ impl System {
             elem_off,
             elem_root_off,
             root_elems,
-            fric_root_off,
-            gear_root_off,
+            switch_root_off,
             n_roots_real: roff,
             probes: p.probes.iter().map(|(r, _)| r.clone()).collect(),
             probe_starts: p.probes.iter().map(|(_, s)| *s).collect(),
@@ -304,6 +302,27 @@ impl System {
         self.gears
             .iter()
             .any(|g| matches!(g.mode, Mode::Forward | Mode::Backward))
+    }
+
+    /// The switching devices, friction elements first, then lossy gears: device `k` is
+    /// friction element `k` for `k < frictions.len()`, else lossy gear `k - frictions.len()`.
+    pub fn n_devices(&self) -> usize {
+        self.frictions.len() + self.gears.len()
+    }
+
+    pub fn device(&self, k: usize) -> &dyn Switching {
+        match self.frictions.get(k) {
+            Some(f) => f,
+            None => &self.gears[k - self.frictions.len()],
+        }
+    }
+
+    pub fn device_mut(&mut self, k: usize) -> &mut dyn Switching {
+        let nf = self.frictions.len();
+        match self.frictions.get_mut(k) {
+            Some(f) => f,
+            None => &mut self.gears[k - nf],
+        }
     }
 
     /// Number of root functions handed to the integrator (at least one).

@@ -1,7 +1,7 @@
 //! Output columns: where each comes from and its value at a state.
 
 use super::System;
-use crate::elements::friction::Mode;
+use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {

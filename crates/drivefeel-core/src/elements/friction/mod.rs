@@ -40,9 +40,11 @@ pub mod wet_clutch;
 
 use crate::elements::friction::actuator::{Actuator, Piston};
 use crate::elements::friction::wet_clutch::{WetClutch, WetModel};
+pub use crate::elements::switching::Mode;
+use crate::elements::switching::{EventStart, Multipliers, SwitchCtx, Switching};
 use crate::elements::torsional_damper::TorsionalDamper;
 use crate::elements::two_flanges;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{input, Input, Signals};
 use crate::spec::{speed_table, Item};
@@ -61,32 +63,6 @@ pub enum Kind {
     LockupClutch,
     /// `WheelBrake`: a brake with a pedal-commanded piston actuator.
     WheelBrake,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    Backward,
-    Stuck,
-    Forward,
-    Free,
-}
-
-impl Mode {
-    pub fn code(self) -> f64 {
-        match self {
-            Mode::Backward => -1.0,
-            Mode::Stuck => 0.0,
-            Mode::Forward => 1.0,
-            Mode::Free => 2.0,
-        }
-    }
-    pub fn dir(self) -> f64 {
-        match self {
-            Mode::Backward => -1.0,
-            Mode::Forward => 1.0,
-            _ => 0.0,
-        }
-    }
 }
 
 #[derive(Clone)]
@@ -579,7 +555,7 @@ impl Friction {
 
     /// Three root functions, each positive while the current mode stays valid:
     /// [slip or upper hold margin, lower hold margin, engagement].
-    pub fn roots(&self, v: f64, lambda: f64, sig: &[f64], xs: &[f64], r: &mut [f64]) {
+    fn contact_roots(&self, v: f64, lambda: f64, sig: &[f64], xs: &[f64], r: &mut [f64]) {
         // An exact zero would be reported as a root at every step: nudge it to the valid side.
         let valid = |x: f64| if x == 0.0 { f64::MIN_POSITIVE } else { x };
         let fnn = self.f_norm(sig, xs);
@@ -703,5 +679,88 @@ impl Friction {
             _ => "phi_rel",
         };
         (q == want).then(|| (self.g.clone(), self.rel_start))
+    }
+}
+
+impl Switching for Friction {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+    fn slip_row(&self) -> &Row {
+        &self.g
+    }
+    fn states<'a>(&self, y: &'a [f64]) -> &'a [f64] {
+        self.xs(y)
+    }
+    fn mode_code(&self, sig: &[f64], xs: &[f64]) -> f64 {
+        Friction::mode_code(self, sig, xs)
+    }
+
+    /// A candidate for sticking when its slip is at 0 (within `1e-10 scale`): at the first
+    /// event any slip at 0; sliding, when the slip has reached 0 from its direction; stuck,
+    /// always; free, at 0. A one-way clutch overruns (`w_rel > 0`) and may not start backwards.
+    fn start_event(&mut self, ev: &EventStart) -> Result<bool> {
+        let v = self.g.dot(ev.u);
+        let xs = ev.xs;
+        let engaged = if self.f_norm(ev.sig, xs) == 0.0 {
+            self.engaged(ev.sig_right, xs)
+        } else {
+            self.engaged(ev.sig, xs)
+        };
+        self.engaged_flag = engaged;
+        self.v_hyst = 1e-12 * ev.scale;
+        let vtol = 1e-10 * ev.scale;
+        let at_zero = if ev.initial {
+            v.abs() <= vtol
+        } else {
+            match self.mode {
+                Mode::Forward | Mode::Backward => self.mode.dir() * v <= vtol,
+                Mode::Stuck => true,
+                Mode::Free => v.abs() <= vtol,
+            }
+        };
+        if self.kind == Kind::OneWayClutch {
+            if ev.initial && v < -vtol {
+                return Err(Error::solver(
+                    ev.t,
+                    format!("one-way clutch starts with negative relative speed w_rel = {v} (it must be >= 0)"),
+                )
+                .with_element(&self.name));
+            }
+            if !(at_zero || v <= vtol) {
+                self.mode = Mode::Forward;
+            }
+            return Ok(at_zero || v <= vtol);
+        }
+        if !engaged {
+            self.mode = Mode::Free;
+            return Ok(false);
+        }
+        if !at_zero {
+            self.mode = if v > 0.0 {
+                Mode::Forward
+            } else {
+                Mode::Backward
+            };
+        }
+        Ok(at_zero)
+    }
+    fn stick(&mut self) {
+        self.mode = Mode::Stuck;
+    }
+    fn excess(&self, lam: Multipliers, sig: &[f64], xs: &[f64]) -> (f64, Mode) {
+        Friction::excess(self, lam[0], sig, xs)
+    }
+    fn excess_nudge(&self, lam: Multipliers, sig: &[f64], xs: &[f64]) -> f64 {
+        1e-9 * (lam[0].abs() + self.capacity(sig, xs))
+    }
+    fn release(&mut self, dir: Mode) {
+        self.mode = dir;
+    }
+    fn roots(&self, c: &SwitchCtx, lam: Multipliers, r: &mut [f64]) {
+        self.contact_roots(self.g.dot(c.u), lam[0], c.sig, c.xs, r);
     }
 }
