@@ -3,7 +3,6 @@
 //! a redundant stuck row (see the module documentation of `hybrid`).
 
 use super::{Active, System, Workspace};
-use crate::elements::friction::Kind;
 use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
@@ -130,7 +129,7 @@ impl System {
                     let fr = &self.frictions[i];
                     let cap = fr.capacity(&ws.sig, fr.xs(y));
                     push_group(ws, &[(-sl, cap - b)]);
-                    if fr.kind != Kind::OneWayClutch {
+                    if !fr.one_way() {
                         push_group(ws, &[(sl, cap + b)]);
                     }
                 }

@@ -24,6 +24,7 @@
 //! paper's launch (section 4.3) starts with the brake released against the converter's creep
 //! torque, which the wheel brake reproduces.
 
+use super::{NormalForce, SourceOut};
 use crate::error::Result;
 use crate::signals::input;
 use crate::signals::{Input, Signals};
@@ -99,6 +100,33 @@ impl Actuator {
         Self::lag(item, cmd, p_max, true)
     }
 
+    /// The commanded pressure `key` behind a lag that is always there: `T_actuator` > 0
+    /// (default `t_default`; `alias` is an older name of the key, still accepted).
+    pub fn pressure_lagged(
+        item: &Item,
+        key: &str,
+        sigs: &Signals,
+        (t_default, alias): (f64, &str),
+    ) -> Result<Actuator> {
+        let v = item.req_num_or_signal(key)?;
+        let cmd = input(item, key, v, sigs)?;
+        let lag_key = match (item.has("T_actuator"), item.has(alias)) {
+            (true, true) => {
+                let msg = format!("give T_actuator or its old name {alias}, not both");
+                return Err(item.err(Some(alias), msg));
+            }
+            (false, true) => alias,
+            _ => "T_actuator",
+        };
+        Ok(Actuator {
+            cmd,
+            gain: 1.0,
+            clamp01: false,
+            t_lag: item.positive_or(lag_key, t_default)?,
+            p_start: PStart::parse(item, "p_start")?,
+        })
+    }
+
     fn lag(item: &Item, cmd: Input, gain: f64, clamp01: bool) -> Result<Actuator> {
         let t_lag = item.non_negative_or("T_actuator", 0.0)?;
         let p_start = PStart::parse(item, "p_start")?;
@@ -168,5 +196,44 @@ impl Piston {
     #[inline]
     pub fn force(&self, sig: &[f64], xs: &[f64]) -> f64 {
         self.area * (self.act.p(sig, xs) - self.p_release)
+    }
+}
+
+impl NormalForce for Piston {
+    fn clone_box(&self) -> Box<dyn NormalForce> {
+        Box::new(self.clone())
+    }
+    fn n_states(&self) -> usize {
+        self.act.n_states()
+    }
+    fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
+        self.act.init_states(sig, xs);
+    }
+    #[inline]
+    fn derivs(&self, sig: &[f64], xs: &[f64], dx: &mut [f64]) {
+        self.act.derivs(sig, xs, dx);
+    }
+    /// Engaged while `A (p - p_release) > 0`.
+    #[inline]
+    fn f_norm(&self, sig: &[f64], xs: &[f64]) -> f64 {
+        self.force(sig, xs)
+    }
+    #[inline]
+    fn normal_force(&self, sig: &[f64], xs: &[f64]) -> f64 {
+        self.force(sig, xs).max(0.0)
+    }
+    fn quantities(&self) -> &'static [&'static str] {
+        PistonQ::NAMES
+    }
+    fn output(&self, q: usize, o: &SourceOut) -> f64 {
+        match PistonQ::ALL[q] {
+            PistonQ::P => self.act.p(o.sig, o.xs),
+        }
+    }
+}
+
+crate::quantities! {
+    pub enum PistonQ {
+        P = "p",
     }
 }

@@ -7,7 +7,7 @@
 //! Geometry: `n` friction surfaces (interfaces), annulus `a < r < b`, nominal area
 //! `A = pi (b^2 - a^2)`, mean radius `R_m = (2/3)(b^3 - a^3)/(b^2 - a^2)`.
 //! Actuator: pressure `p` follows the command by a first-order lag
-//! `dp/dt = (p_cmd - p) / tau_act`; applied force (the same on every interface of the pack)
+//! `dp/dt = (p_cmd - p) / T_actuator` (actuator.rs; `tau_act` is its older name, still accepted); applied force (the same on every interface of the pack)
 //! `F_app = p A_piston - (F_preload + k_spring n (h0 - h))` (the piston travel closing `n`
 //! films of `h0 - h` each; `h = h0` in the Coulomb model).
 //!
@@ -44,11 +44,12 @@
 //! States (after the element states in `y`): `p / 1e5` (bar) and, hydrodynamic, `h / h0`
 //! (the scaled states keep the integrator's absolute tolerance meaningful).
 
-use crate::elements::friction::actuator::{PStart, P_SCALE};
+use super::actuator::{Actuator, P_SCALE};
+use super::{Mode, NormalForce, SourceOut};
 use crate::elements::oil::{self, OilState};
 use crate::error::Result;
-use crate::signals::input;
-use crate::signals::{Input, Signals};
+
+use crate::signals::Signals;
 use crate::spec::Item;
 use crate::table::Table1D;
 use std::f64::consts::PI;
@@ -91,9 +92,8 @@ pub struct WetClutch {
     pub piston_area: f64,
     pub preload: f64,
     pub rate: f64,
-    pub p_cmd: Input,
-    pub tau_act: f64,
-    pub p_start: PStart,
+    /// The commanded pressure behind its first-order lag `T_actuator`.
+    pub act: Actuator,
     pub film: Option<Film>,
     pub mu: Table1D,
     pub mu0: f64,
@@ -128,10 +128,7 @@ pub fn parse(item: &Item, sigs: &Signals) -> Result<WetClutch> {
     let piston_area = item.positive("piston_area")?;
     let preload = item.non_negative_or("spring_preload", 0.0)?;
     let rate = item.non_negative_or("spring_rate", 0.0)?;
-    let pv = item.req_num_or_signal("pressure")?;
-    let p_cmd = input(item, "pressure", pv, sigs)?;
-    let tau_act = item.positive_or("tau_act", 0.01)?;
-    let p_start = PStart::parse(item, "p_start")?;
+    let act = Actuator::pressure_lagged(item, "pressure", sigs, (0.01, "tau_act"))?;
     let mu = crate::spec::speed_table(item, "mu_pos", "friction coefficients", 0.12)?;
     let open_drag = item.opt_bool("open_drag")?.unwrap_or(false);
     let peak = item.f64_or("peak", 1.0)?;
@@ -156,9 +153,7 @@ pub fn parse(item: &Item, sigs: &Signals) -> Result<WetClutch> {
         piston_area,
         preload,
         rate,
-        p_cmd,
-        tau_act,
-        p_start,
+        act,
         film,
         mu,
         mu0,
@@ -368,21 +363,6 @@ impl Gw {
 }
 
 impl WetClutch {
-    pub fn n_states(&self) -> usize {
-        match self.model {
-            WetModel::Coulomb => 1,
-            WetModel::Hydrodynamic => 2,
-        }
-    }
-
-    /// Start values, with the signals `sig` at the start time.
-    pub fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
-        xs[0] = self.p_start.value(self.p_cmd.get(sig)) / P_SCALE;
-        if self.model == WetModel::Hydrodynamic {
-            xs[1] = 1.0;
-        }
-    }
-
     /// Actuator pressure (Pa).
     #[inline]
     pub fn pressure(&self, xs: &[f64]) -> f64 {
@@ -434,32 +414,6 @@ impl WetClutch {
             reynolds
         } else {
             reynolds.min(replenish.max(0.0))
-        }
-    }
-
-    /// Write `d xs / dt`.
-    pub fn derivs(&self, sig: &[f64], xs: &[f64], dx: &mut [f64]) {
-        dx[0] = (self.p_cmd.get(sig) / P_SCALE - xs[0]) / self.tau_act;
-        if let Some(f) = &self.film {
-            let h = xs[1] * f.h0;
-            let eta = f.oil.eta(sig);
-            dx[1] = self.film_rate(f, h, self.applied_force(xs), eta) / f.h0;
-        }
-    }
-
-    /// Viscous torque magnitude `T_v` (N m) at slip `|w|`.
-    #[inline]
-    pub fn viscous_torque(&self, w: f64, sig: &[f64], xs: &[f64]) -> f64 {
-        match &self.film {
-            Some(f) => {
-                let h = xs[1] * f.h0;
-                if h <= 0.0 {
-                    return 0.0;
-                }
-                let eta = f.oil.eta(sig);
-                self.n * PI * eta * w.abs() * self.a4 * phi_shear(h / f.sigma) / (2.0 * h)
-            }
-            None => 0.0,
         }
     }
 
@@ -543,5 +497,104 @@ mod tests {
         let lo = phi_shear(3.0 - 1e-9);
         let hi = phi_shear(3.0 + 1e-9);
         assert!((lo - hi).abs() < 1e-6, "{lo} {hi}");
+    }
+}
+
+impl NormalForce for WetClutch {
+    fn clone_box(&self) -> Box<dyn NormalForce> {
+        Box::new(self.clone())
+    }
+    fn n_states(&self) -> usize {
+        match self.model {
+            WetModel::Coulomb => 1,
+            WetModel::Hydrodynamic => 2,
+        }
+    }
+
+    /// Start values, with the signals `sig` at the start time.
+    fn init_states(&self, sig: &[f64], xs: &mut [f64]) {
+        self.act.init_states(sig, xs);
+        if self.model == WetModel::Hydrodynamic {
+            xs[1] = 1.0;
+        }
+    }
+
+    /// Write `d xs / dt`.
+    fn derivs(&self, sig: &[f64], xs: &[f64], dx: &mut [f64]) {
+        self.act.derivs(sig, xs, dx);
+        if let Some(f) = &self.film {
+            let h = xs[1] * f.h0;
+            let eta = f.oil.eta(sig);
+            dx[1] = self.film_rate(f, h, self.applied_force(xs), eta) / f.h0;
+        }
+    }
+
+    /// The applied force `F_app`; the hydrodynamic pack with `open_drag` is never free (1).
+    #[inline]
+    fn f_norm(&self, _sig: &[f64], xs: &[f64]) -> f64 {
+        match self.model == WetModel::Hydrodynamic && self.open_drag {
+            true => 1.0,
+            false => self.applied_force(xs),
+        }
+    }
+    #[inline]
+    fn normal_force(&self, _sig: &[f64], xs: &[f64]) -> f64 {
+        self.applied_force(xs)
+    }
+    /// The hydrodynamic pack holds and slides on its asperities: `F_c R_m n`.
+    #[inline]
+    fn asperity_lever(&self, xs: &[f64]) -> Option<f64> {
+        (self.model == WetModel::Hydrodynamic).then(|| self.contact_lever(xs))
+    }
+    /// Viscous torque magnitude `T_v` (N m) at slip `|w|`.
+    #[inline]
+    fn viscous_torque(&self, w: f64, sig: &[f64], xs: &[f64]) -> f64 {
+        match &self.film {
+            Some(f) => {
+                let h = xs[1] * f.h0;
+                if h <= 0.0 {
+                    return 0.0;
+                }
+                let eta = f.oil.eta(sig);
+                self.n * PI * eta * w.abs() * self.a4 * phi_shear(h / f.sigma) / (2.0 * h)
+            }
+            None => 0.0,
+        }
+    }
+
+    fn quantities(&self) -> &'static [&'static str] {
+        WetQ::NAMES
+    }
+    fn output_needs_rhs(&self, q: usize) -> bool {
+        WetQ::ALL[q] == WetQ::TauContact
+    }
+    /// The film quantities; the viscous torque acts while a hydrodynamic pack slides.
+    fn output(&self, q: usize, o: &SourceOut) -> f64 {
+        let h = self.film_h(o.xs);
+        let tv = match o.mode {
+            Mode::Forward | Mode::Backward if self.model == WetModel::Hydrodynamic => {
+                o.mode.dir() * self.viscous_torque(o.v, o.sig, o.xs)
+            }
+            _ => 0.0,
+        };
+        match WetQ::ALL[q] {
+            WetQ::H => h,
+            WetQ::P => self.pressure(o.xs),
+            WetQ::FContact => self.contact(h).0,
+            WetQ::AContact => self.contact(h).1,
+            WetQ::TauViscous => tv,
+            WetQ::TauContact => o.tau - tv,
+        }
+    }
+}
+
+crate::quantities! {
+    pub enum WetQ {
+        H = "h",
+        P = "p",
+        FContact = "F_contact",
+        AContact = "A_contact",
+        TauViscous = "tau_viscous",
+        TauContact = "tau_contact",
     }
 }
