@@ -23,7 +23,6 @@ pub mod signals;
 pub mod simulate;
 pub mod spec;
 pub mod table;
-pub mod vehicle;
 
 pub use error::{Error, ErrorKind, Result};
 pub use result::{EnergyAudit, EventRecord, SimResult, SolverStats};

@@ -19,6 +19,7 @@ pub mod mounts;
 pub mod oil;
 pub mod planetary;
 pub mod quantities;
+pub mod registry;
 pub mod shaft;
 pub mod sources;
 pub mod spring_damper;
@@ -28,10 +29,7 @@ pub mod torque_converter_dynamic;
 pub mod torsional_damper;
 pub mod tyre;
 
-use crate::error::Result;
 use crate::network::{Domain, NetBuilder, Network, Row};
-use crate::signals::Signals;
-use crate::spec::Item;
 
 /// What an element sees during an evaluation.
 pub struct Ctx<'a> {
@@ -144,48 +142,4 @@ pub fn split_type(t: &str) -> (Option<Domain>, &str) {
     } else {
         (None, t)
     }
-}
-
-/// Parse any non-friction element; `Ok(None)` if `kind` belongs to no family here.
-pub fn parse(
-    kind: &str,
-    item: &Item,
-    net: &mut NetBuilder,
-    sigs: &Signals,
-) -> Result<Option<Box<dyn Element>>> {
-    let (dom, base) = split_type(kind);
-    if let Some(e) = inertia::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = constraints::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = spring_damper::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = backlash::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = planetary::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = differential::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = shaft::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = torque_converter::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = engine::parse(dom, base, item, net, sigs)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = mounts::parse(dom, base, item, net)? {
-        return Ok(Some(e));
-    }
-    if let Some(e) = chassis::parse(dom, base, item, net, sigs)? {
-        return Ok(Some(e));
-    }
-    sources::parse(dom, base, item, net, sigs)
 }
