@@ -20,6 +20,7 @@ pub mod oil;
 pub mod planetary;
 pub mod quantities;
 pub mod registry;
+pub mod rolling_wheel;
 pub mod shaft;
 pub mod sources;
 pub mod spring_damper;
