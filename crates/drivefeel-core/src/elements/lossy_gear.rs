@@ -224,6 +224,17 @@ pub fn parse(kind: &str, item: &Item, net: &mut NetBuilder) -> Result<Option<Opt
     })))
 }
 
+crate::quantities! {
+    pub enum Q {
+        WA = "w_a",
+        TauA = "tau_a",
+        TauB = "tau_b",
+        TauLoss = "tau_loss",
+        Mode = "mode",
+        PLoss = "P_loss",
+    }
+}
+
 impl LossyGear {
     pub fn bind(&mut self, net: &Network) {
         let [a, b, s] = self.flanges;
@@ -297,20 +308,20 @@ impl LossyGear {
     }
 
     pub fn quantities(&self) -> &'static [&'static str] {
-        &["w_a", "tau_a", "tau_b", "tau_loss", "mode", "P_loss"]
+        Q::NAMES
     }
 
     /// Output `q` from slip speed `w`, `tau_a` and `tau_loss`.
     pub fn output(&self, q: usize, w: f64, tau_a: f64, loss: f64) -> f64 {
-        match q {
-            0 => w,
-            1 => tau_a,
-            2 => -self.ratio * (tau_a - loss),
-            3 => loss,
-            4 => self.mode.code(),
+        match Q::ALL[q] {
+            Q::WA => w,
+            Q::TauA => tau_a,
+            Q::TauB => -self.ratio * (tau_a - loss),
+            Q::TauLoss => loss,
+            Q::Mode => self.mode.code(),
             // stuck: no motion, no loss (the lock torque times a rounding-level speed)
-            _ if self.mode == Mode::Stuck => 0.0,
-            _ => loss * w,
+            Q::PLoss if self.mode == Mode::Stuck => 0.0,
+            Q::PLoss => loss * w,
         }
     }
 

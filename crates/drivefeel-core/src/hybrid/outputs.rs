@@ -1,10 +1,68 @@
-//! Output columns: where each comes from and its value at a state.
+//! Output columns (where each comes from and its value at a state), and the names of the
+//! states for solver messages.
 
 use super::System;
 use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {
+    /// The element that owns state `i` of `y` and the state's name, for solver errors: a
+    /// velocity is named by its node's flanges (its element is the first flange's), an
+    /// element's own state by its index there, an integrated angle by its output column.
+    pub fn state_owner(&self, i: usize) -> (Option<String>, String) {
+        if i < self.n_u {
+            let node = self.dof_names.get(i).map_or("?", String::as_str);
+            let el = node.split(['.', '=', ',', ' ']).next().unwrap_or(node);
+            return (Some(el.to_string()), format!("the velocity of {node}"));
+        }
+        let local = |name: &str, off: usize, n: usize| {
+            let what = match n {
+                1 => format!("the state of {name}"),
+                _ => format!("state {} of {name}", i - off),
+            };
+            (Some(name.to_string()), what)
+        };
+        for (e, el) in self.elements.iter().enumerate() {
+            let (a, b) = (self.elem_off[e], self.elem_off[e + 1]);
+            if (a..b).contains(&i) {
+                return local(el.name(), a, b - a);
+            }
+        }
+        for fr in &self.frictions {
+            if (fr.state_off..fr.state_off + fr.n_states()).contains(&i) {
+                return local(&fr.name, fr.state_off, fr.n_states());
+            }
+        }
+        let k = i - self.off_probe;
+        let col = self
+            .outputs
+            .iter()
+            .find(|(_, src)| matches!(src, OutputSrc::Quad(q) if *q == k));
+        match col {
+            // the angle of `J1.phi` is J1's
+            Some((name, _)) => (
+                name.rsplit_once('.').map(|(el, _)| el.to_string()),
+                format!("the integrated output {name}"),
+            ),
+            None => (None, format!("integrated output state {k}")),
+        }
+    }
+
+    /// A readable picture of the state for solver error messages.
+    pub fn describe_state(&self, y: &[f64]) -> String {
+        let mut parts = Vec::new();
+        for (j, name) in self.dof_names.iter().enumerate() {
+            parts.push(format!("v[{name}] = {:.6e}", y[j]));
+        }
+        for fr in &self.frictions {
+            parts.push(format!("{} mode {}", fr.name, fr.mode.code()));
+        }
+        for g in &self.gears {
+            parts.push(format!("{} mode {}", g.name, g.mode.code()));
+        }
+        parts.join(", ")
+    }
+
     /// Set the output columns.
     pub fn set_outputs(&mut self, outputs: Vec<(String, OutputSrc)>) {
         self.outputs_need_rhs = outputs.iter().any(|(_, src)| match *src {
