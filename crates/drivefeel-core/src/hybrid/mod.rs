@@ -22,6 +22,8 @@ mod events;
 mod jacobian;
 mod outputs;
 pub mod structure;
+#[cfg(test)]
+mod tests;
 
 pub use outputs::OutputSrc;
 
