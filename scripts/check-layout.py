@@ -5,16 +5,18 @@
 
 SRC_DIR defaults to crates/drivefeel-core/src of this repository. Three checks:
 
-(a) cycles between rooms. A room is a top-level module of the crate (`hybrid`, `model`,
-    `spec`, ...; the crate root lib.rs is `lib`); inside `elements/` each family file or
-    folder is a room of its own (`elements::friction`, `elements::registry`, ...), and
-    elements/mod.rs is the room `elements`. The edges come from `use` declarations and from
-    paths in the code: `crate::...`, `super::...`, `self::...` and a module's own child
-    modules (`dynamics::...`); a path that stays inside one room (a child using `super::`
-    of its own folder, `mod tests { use super::*; }`) is no edge. `crate::Name` of a name
-    that lib.rs re-exports counts as the module it comes from, and `crate::name!` of an
-    exported macro as the file that defines it. Every elementary cycle is listed, each edge
-    with the first place that makes it (capped at 200 cycles);
+(a) cycles between rooms (unit tests, `tests.rs` files and `#[cfg(test)] mod` blocks, may
+    use higher rooms for their fixtures and are left out). A room is a top-level module of
+    the crate (`hybrid`, `model`, `spec`, ...; the crate root lib.rs is `lib`); inside
+    `elements/` each family file or folder is a room of its own (`elements::friction`,
+    `elements::registry`, ...), and elements/mod.rs is the room `elements`. The edges come
+    from `use` declarations and from paths in the code: `crate::...`, `super::...`,
+    `self::...` and a module's own child modules (`dynamics::...`); a path that stays inside
+    one room (a child using `super::` of its own folder, `mod tests { use super::*; }`) is
+    no edge. `crate::Name` of a name that lib.rs re-exports counts as the module it comes
+    from, and `crate::name!` of an exported macro as the file that defines it. Every
+    elementary cycle is listed, each edge with the first place that makes it (capped at 200
+    cycles);
 (b) functions longer than 120 lines, counted from the `fn` line to its closing brace;
 (c) files in hybrid/ longer than 400 lines.
 
@@ -45,6 +47,7 @@ USE_RE = re.compile(r"(?<![A-Za-z0-9_$])use\s+(?P<tree>[^;]+);")
 PATH_RE = re.compile(
     rf"(?<![A-Za-z0-9_:])(?P<path>\$?(?:crate|super|self)(?:\s*::\s*{IDENT})+)(?P<bang>\s*!)?"
 )
+TEST_MOD_RE = re.compile(rf"#\[cfg\(test\)\]\s*mod\s+{IDENT}\s*\{{")
 INLINE_MOD_RE = re.compile(rf"\bmod\s+(?P<name>{IDENT})\s*\{{")
 MOD_DECL_RE = re.compile(rf"\bmod\s+(?P<name>{IDENT})\s*;")
 MACRO_EXPORT_RE = re.compile(rf"#\[macro_export\]\s*macro_rules!\s*(?P<name>{IDENT})")
@@ -269,6 +272,13 @@ def inline_modules(code: str) -> list[tuple[int, int, str]]:
 def file_edges(crate: Crate, f: SourceFile, edges: dict[tuple[str, str], Edge]) -> None:
     """Add the edges that the paths of file `f` make to `edges` (the first place of each)."""
     mods = inline_modules(f.code)
+    for m in TEST_MOD_RE.finditer(f.code):
+        end = matching_brace(f.code, m.end() - 1)
+        f.code = (
+            f.code[: m.start()]
+            + re.sub(r"[^\n]", " ", f.code[m.start() : end + 1])
+            + f.code[end + 1 :]
+        )
     own = crate.room(f.module)
 
     def add(segs: list[str], pos: int, text: str, is_macro: bool = False) -> None:
@@ -302,9 +312,12 @@ def file_edges(crate: Crate, f: SourceFile, edges: dict[tuple[str, str], Edge]) 
 
 
 def room_graph(crate: Crate) -> dict[tuple[str, str], Edge]:
+    """The edges of the code that ships: a unit-test file (`tests.rs`) and inline
+    `#[cfg(test)] mod` blocks may build their fixtures from higher rooms."""
     edges: dict[tuple[str, str], Edge] = {}
     for f in crate.files:
-        file_edges(crate, f, edges)
+        if Path(f.rel).name != "tests.rs":
+            file_edges(crate, f, edges)
     return edges
 
 
