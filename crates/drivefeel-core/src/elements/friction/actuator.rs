@@ -237,3 +237,31 @@ crate::quantities! {
         P = "p",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{parse_document, section};
+
+    /// The lag of `[a]` read by `pressure_lagged` (the wet clutch's reading).
+    fn lag_of(table: &str) -> Result<f64> {
+        let src = format!("[a]\npressure = 1.0e5\n{table}\n");
+        let doc = parse_document(&src, "a.toml")?;
+        let item = section(&doc, "a", "a.toml")?.expect("table a");
+        let sigs = Signals::build(Vec::new(), "a.toml")?;
+        Ok(Actuator::pressure_lagged(&item, "pressure", &sigs, (0.01, "tau_act"))?.t_lag)
+    }
+
+    #[test]
+    fn the_lag_is_t_actuator_and_its_old_name_is_still_read() {
+        assert_eq!(lag_of("").unwrap(), 0.01);
+        assert_eq!(lag_of("T_actuator = 0.02").unwrap(), 0.02);
+        assert_eq!(lag_of("tau_act = 0.03").unwrap(), 0.03);
+        let both = lag_of("T_actuator = 0.02\ntau_act = 0.03").unwrap_err();
+        assert_eq!(both.key.as_deref(), Some("tau_act"), "{both}");
+        assert!(
+            lag_of("T_actuator = 0.0").is_err(),
+            "a wet pack's lag must be > 0"
+        );
+    }
+}
