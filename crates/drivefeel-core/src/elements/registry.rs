@@ -170,3 +170,36 @@ fn unknown(kind: &str, item: &Item) -> Error {
         ),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn compile_one(kind: &str) -> Result<()> {
+        let src = format!(
+            "[simulation]\nstop_time = 1.0\n\n[[element]]\nname = \"e\"\ntype = \"{kind}\"\n"
+        );
+        crate::model::compile(&src, "one.toml").map(|_| ())
+    }
+
+    #[test]
+    fn every_known_type_reaches_its_family() {
+        // without its keys most types fail, but at a key of their own, never as unknown
+        for kind in known_types() {
+            if let Err(e) = compile_one(&kind) {
+                assert!(!e.message.contains("unknown element type"), "{kind}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_misspelt_type_names_file_line_key_and_the_nearest_type() {
+        let e = compile_one("Intertia").unwrap_err();
+        assert_eq!(e.file.as_deref(), Some("one.toml"));
+        assert_eq!(e.line, Some(6));
+        assert_eq!(e.key.as_deref(), Some("type"));
+        assert!(e.message.contains("did you mean 'Inertia'?"), "{e}");
+        let e = compile_one("Translational.Inertia").unwrap_err();
+        assert!(e.message.contains("unknown element type"), "{e}");
+    }
+}
