@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from drivefeel import _core
 from drivefeel.metrics import ConfigError, MetricsConfig
+from drivefeel.modes import Linearization, ModalResult, analyse
 from drivefeel.result import Result
-
-if TYPE_CHECKING:
-    from drivefeel.modes import Linearization, ModalResult
 
 
 class Model:
@@ -81,8 +78,6 @@ class Model:
         the start time. Raises `drivefeel.SimulationError` if that run fails and
         `drivefeel.ModelError` for a `t` before the start time.
         """
-        from drivefeel.modes import Linearization
-
         return Linearization.from_raw(self._inner.linearize(t))
 
     def modes(
@@ -90,9 +85,7 @@ class Model:
     ) -> ModalResult:
         """Eigenfrequencies, damping ratios and mode shapes at the operating point `t` (see
         `linearize` and `drivefeel.modes.modes`)."""
-        from drivefeel.modes import modes
-
-        return modes(self, t, zero_tol=zero_tol, move_threshold=move_threshold)
+        return analyse(self.linearize(t), zero_tol=zero_tol, move_threshold=move_threshold)
 
     def __repr__(self) -> str:
         where = f" from {str(self._path)!r}" if self._path is not None else ""

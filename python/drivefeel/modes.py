@@ -25,13 +25,10 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-
-if TYPE_CHECKING:
-    from drivefeel.model import Model
 
 OSCILLATORY = "oscillatory"
 REAL = "real"
@@ -81,6 +78,13 @@ class Linearization:
             friction_modes=dict(raw["friction_modes"]),
             fd_error=float(raw["fd_error"]),
         )
+
+
+class Linearizable(Protocol):
+    """What `modes` asks of a model: its linearization (`drivefeel.Model` has one). A protocol,
+    so that this module needs nothing of `drivefeel.model`, which builds on it."""
+
+    def linearize(self, t: float | None = None) -> Linearization: ...
 
 
 @dataclass(frozen=True)
@@ -211,7 +215,7 @@ class ModalResult:
 
 
 def modes(
-    model: Model,
+    model: Linearizable,
     t: float | None = None,
     *,
     zero_tol: float = 1e-8,

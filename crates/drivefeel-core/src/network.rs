@@ -763,4 +763,191 @@ mod tests {
         let e = b.finish().err().expect("must fail");
         assert!(e.message.contains("spring.flange_b"), "{e}");
     }
+
+    #[test]
+    fn connected_groups_link_transitively_and_leave_unnamed_indices_out() {
+        let sets = vec![vec![5, 3], vec![6, 1], vec![3, 0], vec![4]];
+        let groups = connected_groups(8, sets);
+        assert_eq!(groups, vec![vec![0, 3, 5], vec![1, 6], vec![4]]);
+    }
+
+    /// A pseudo-random sequence (a 64-bit LCG) for test cases that need no statistics.
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn below(&mut self, n: usize) -> usize {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((self.0 >> 33) % n as u64) as usize
+        }
+    }
+
+    /// The groups by a flood fill over the graph whose edges join neighbours within a set.
+    fn groups_by_flood_fill(n: usize, sets: &[Vec<usize>]) -> Vec<Vec<usize>> {
+        let mut edges = vec![Vec::new(); n];
+        let mut named = vec![false; n];
+        for set in sets {
+            for &j in set {
+                named[j] = true;
+            }
+            for w in set.windows(2) {
+                edges[w[0]].push(w[1]);
+                edges[w[1]].push(w[0]);
+            }
+        }
+        let mut seen = vec![false; n];
+        let mut groups = Vec::new();
+        for start in (0..n).filter(|&j| named[j]) {
+            if seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            let (mut group, mut stack) = (Vec::new(), vec![start]);
+            while let Some(j) = stack.pop() {
+                group.push(j);
+                for &k in &edges[j] {
+                    if !seen[k] {
+                        seen[k] = true;
+                        stack.push(k);
+                    }
+                }
+            }
+            group.sort_unstable();
+            groups.push(group);
+        }
+        groups
+    }
+
+    #[test]
+    fn connected_groups_match_a_flood_fill() {
+        let mut rng = Lcg(19);
+        for _ in 0..200 {
+            let n = 1 + rng.below(30);
+            let sets: Vec<Vec<usize>> = (0..rng.below(12))
+                .map(|_| (0..1 + rng.below(3)).map(|_| rng.below(n)).collect())
+                .collect();
+            assert_eq!(
+                connected_groups(n, sets.clone()),
+                groups_by_flood_fill(n, &sets),
+                "n = {n}, sets {sets:?}"
+            );
+        }
+    }
+
+    /// The nonzeros `(DOF, coefficient)` of each node's row of `T`.
+    type TRows = Vec<Vec<(usize, f64)>>;
+    /// The entries `(node, node, mass)` of the node mass matrix.
+    type NodeMasses = Vec<(usize, usize, f64)>;
+
+    /// Five nodes over four DOFs in two blocks: a node on a differential's cage joins DOFs 0
+    /// and 1, and a converter's fluid couples the nodes of DOFs 2 and 3.
+    fn two_block_network() -> (TRows, NodeMasses) {
+        let trows = vec![
+            vec![(0, 1.0)],
+            vec![(1, 1.0)],
+            vec![(0, 0.5), (1, -0.25)],
+            vec![(2, 1.0)],
+            vec![(3, 1.0)],
+        ];
+        let mut pairs: NodeMasses = [2.0, 3.0, 1.5, 4.0, 0.7]
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| (k, k, m))
+            .collect();
+        pairs.extend([(3, 4, 0.9), (4, 3, 0.9)]);
+        (trows, pairs)
+    }
+
+    /// `T` (node x DOF) and the node mass matrix as dense matrices.
+    fn dense(
+        trows: &[Vec<(usize, f64)>],
+        pairs: &[(usize, usize, f64)],
+        n: usize,
+    ) -> (DMatrix<f64>, DMatrix<f64>) {
+        let nn = trows.len();
+        let mut t = DMatrix::zeros(nn, n);
+        for (k, row) in trows.iter().enumerate() {
+            for &(j, c) in row {
+                t[(k, j)] = c;
+            }
+        }
+        let mut mn = DMatrix::zeros(nn, nn);
+        for &(k, l, m) in pairs {
+            mn[(k, l)] += m;
+        }
+        (t, mn)
+    }
+
+    #[test]
+    fn reduced_mass_is_the_dense_product_and_exactly_symmetric() {
+        let (trows, pairs) = two_block_network();
+        let mass = reduced_mass(&trows, &pairs, 4);
+        let (t, mn) = dense(&trows, &pairs, 4);
+        let expect = t.transpose() * mn * t;
+        assert!((&mass - &expect).amax() < 1e-14, "{mass} vs {expect}");
+        assert_eq!(mass, mass.transpose());
+        // an ideal gear of ratio 3: J1 + J2 / 3^2
+        let gear = vec![vec![(0, 1.0)], vec![(0, 1.0 / 3.0)]];
+        let m = reduced_mass(&gear, &[(0, 0, 2.0), (1, 1, 9.0)], 1);
+        assert!((m[(0, 0)] - 3.0).abs() < 1e-15, "{m}");
+    }
+
+    #[test]
+    fn block_inverse_is_the_dense_inverse() {
+        let (trows, pairs) = two_block_network();
+        let mass = reduced_mass(&trows, &pairs, 4);
+        let inv = block_inverse(&mass, &trows, &pairs).expect("positive definite");
+        let dense_inv = mass.clone().try_inverse().expect("regular");
+        assert!((&inv - &dense_inv).amax() < 1e-14, "{inv} vs {dense_inv}");
+        assert!((&inv * &mass - DMatrix::identity(4, 4)).amax() < 1e-14);
+        // no entry between the blocks {0, 1} and {2, 3}
+        for (i, j) in [(0, 2), (0, 3), (1, 2), (1, 3)] {
+            assert_eq!((inv[(i, j)], inv[(j, i)]), (0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn block_inverse_refuses_a_dof_without_inertia() {
+        let free = vec![vec![(0, 1.0)], vec![(1, 1.0)]];
+        let inverse = |m1: f64| {
+            let pairs = [(0, 0, 1.0), (1, 1, m1)];
+            block_inverse(&reduced_mass(&free, &pairs, 2), &free, &pairs)
+        };
+        assert!(inverse(0.0).is_none());
+        // Cholesky diagonals sqrt(m): the limit 1e-9 of the largest is a mass ratio of 1e-18
+        assert!(inverse(1e-17).is_some());
+        assert!(inverse(1e-19).is_none());
+        // a DOF that no mass term names
+        let pairs = [(0, 0, 1.0)];
+        let mass = reduced_mass(&free, &pairs, 2);
+        assert!(block_inverse(&mass, &free, &pairs).is_none());
+    }
+
+    #[test]
+    fn elimination_satisfies_the_constraints_and_keeps_bodies_as_dofs() {
+        // nodes: 0 and 3 are massless gear flanges, 1, 2 and 4 bodies; a gear 0 = 2.5 * 1, a
+        // planetary-like 3 = 0.4 * 2 + 0.6 * 4, and a redundant multiple of the gear
+        let m = [0.0, 1.0, 2.0, 0.0, 3.0];
+        let c = DMatrix::from_row_slice(
+            3,
+            5,
+            &[
+                1.0, -2.5, 0.0, 0.0, 0.0, //
+                0.0, 0.0, -0.4, 1.0, -0.6, //
+                2.0, -5.0, 0.0, 0.0, 0.0,
+            ],
+        );
+        let t = eliminate(c.clone(), &m);
+        assert_eq!(t.ncols(), 5 - c.rank(1e-12));
+        assert!((&c * &t).amax() < 1e-14, "{}", &c * &t);
+        assert_eq!(t.rank(1e-12), t.ncols());
+        // the bodies' velocities are the DOFs themselves
+        for k in [1, 2, 4] {
+            let row: Vec<f64> = t.row(k).iter().copied().collect();
+            assert_eq!(row.iter().filter(|x| **x != 0.0).count(), 1, "{row:?}");
+            assert!(row.contains(&1.0), "{row:?}");
+        }
+    }
 }

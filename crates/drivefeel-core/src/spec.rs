@@ -514,7 +514,10 @@ pub fn nearest<'c>(word: &str, candidates: impl IntoIterator<Item = &'c str>) ->
 
 #[cfg(test)]
 mod tests {
-    use super::{edit_distance, nearest};
+    use super::{edit_distance, nearest, parse_document, read_model_file, Entries, Item, SVal};
+    use super::{ErrorKind, MAX_FILE_BYTES};
+    use std::collections::{HashMap, VecDeque};
+    use std::path::PathBuf;
 
     #[test]
     fn edit_distance_counts_swaps_as_one() {
@@ -533,5 +536,294 @@ mod tests {
         assert_eq!(nearest("zzzzzz", known), None);
         // two letters: nothing is suggested (c and d are one edit apart)
         assert_eq!(nearest("c", ["d"]), None);
+    }
+
+    /// Every string over `alphabet` of at most `len` characters.
+    fn strings(alphabet: &[char], len: usize) -> Vec<String> {
+        let mut all = vec![String::new()];
+        let mut last = vec![String::new()];
+        for _ in 0..len {
+            last = last
+                .iter()
+                .flat_map(|s| alphabet.iter().map(move |c| format!("{s}{c}")))
+                .collect();
+            all.extend(last.iter().cloned());
+        }
+        all
+    }
+
+    /// The strings one edit from `s`: a deletion, an insertion (up to `cap` characters), a
+    /// substitution, and with `swaps` an exchange of two unequal neighbours.
+    fn one_edit(s: &str, alphabet: &[char], cap: usize, swaps: bool) -> Vec<String> {
+        let c: Vec<char> = s.chars().collect();
+        let text = |v: Vec<char>| v.into_iter().collect::<String>();
+        let mut out = Vec::new();
+        for i in 0..c.len() {
+            let mut v = c.clone();
+            v.remove(i);
+            out.push(text(v));
+            for &x in alphabet.iter().filter(|&&x| x != c[i]) {
+                let mut v = c.clone();
+                v[i] = x;
+                out.push(text(v));
+            }
+            if swaps && i + 1 < c.len() && c[i] != c[i + 1] {
+                let mut v = c.clone();
+                v.swap(i, i + 1);
+                out.push(text(v));
+            }
+        }
+        for i in (0..=c.len()).filter(|_| c.len() < cap) {
+            for &x in alphabet {
+                let mut v = c.clone();
+                v.insert(i, x);
+                out.push(text(v));
+            }
+        }
+        out
+    }
+
+    /// The fewest edits from `from` to every string reachable within `cap` characters, by
+    /// breadth-first search: the Levenshtein distance, or with `swaps` the (unrestricted)
+    /// Damerau-Levenshtein distance.
+    fn distances_by_search(
+        from: &str,
+        alphabet: &[char],
+        cap: usize,
+        swaps: bool,
+    ) -> HashMap<String, usize> {
+        let mut dist = HashMap::from([(from.to_string(), 0)]);
+        let mut queue = VecDeque::from([from.to_string()]);
+        while let Some(s) = queue.pop_front() {
+            let d = dist[&s];
+            for t in one_edit(&s, alphabet, cap, swaps) {
+                if !dist.contains_key(&t) {
+                    dist.insert(t.clone(), d + 1);
+                    queue.push_back(t);
+                }
+            }
+        }
+        dist
+    }
+
+    /// The optimal string alignment distance lies between the Damerau-Levenshtein distance
+    /// (swaps anywhere, also of edited characters) and the Levenshtein distance (no swaps);
+    /// both by search over all short strings of three letters.
+    #[test]
+    fn edit_distance_lies_between_the_searched_distances() {
+        let abc = ['a', 'b', 'c'];
+        let words = strings(&abc, 3);
+        for a in &words {
+            let lev = distances_by_search(a, &abc, 5, false);
+            let dl = distances_by_search(a, &abc, 5, true);
+            for b in &words {
+                let osa = edit_distance(a, b);
+                assert!(dl[b] <= osa && osa <= lev[b], "{a:?} {b:?}: {osa}");
+                assert_eq!(osa, edit_distance(b, a), "{a:?} {b:?}");
+            }
+        }
+    }
+
+    /// A swapped pair may not be edited again: "ca" -> "abc" takes three edits (two with
+    /// a swap then an insertion), so the distance breaks the triangle inequality.
+    #[test]
+    fn edit_distance_is_the_restricted_alignment() {
+        assert_eq!(edit_distance("ca", "ac"), 1);
+        assert_eq!(edit_distance("ac", "abc"), 1);
+        assert_eq!(edit_distance("ca", "abc"), 3);
+        assert_eq!(edit_distance("abcd", "badc"), 2);
+        // characters, not bytes: 'ä' and 'μ' are two bytes each
+        assert_eq!(edit_distance("ä", "a"), 1);
+        assert_eq!(edit_distance("μ_pos", "mu_pos"), 2);
+    }
+
+    #[test]
+    fn nearest_allows_a_third_of_the_word_and_prefers_the_closest() {
+        // five characters: one edit allowed; six: two
+        assert_eq!(nearest("abcde", ["abcxy"]), None);
+        assert_eq!(nearest("abcde", ["abcdx"]), Some("abcdx"));
+        assert_eq!(nearest("abcdef", ["abcdxy"]), Some("abcdxy"));
+        assert_eq!(nearest("abcdef", ["abcxyz"]), None);
+        assert_eq!(nearest("abc", ["abd"]), Some("abd"));
+        // both within the limit (2 and 1 edits): the closer one, wherever it stands
+        assert_eq!(
+            nearest("stop_tme", ["stop_t", "stop_time"]),
+            Some("stop_time")
+        );
+        // a tie goes to the first candidate
+        assert_eq!(nearest("abcd", ["abce", "abcf"]), Some("abce"));
+    }
+
+    fn doc(text: &str) -> Vec<(String, usize, SVal)> {
+        parse_document(text, "m.toml").expect("valid TOML")
+    }
+
+    /// The item of an element `name` whose header is on line 1.
+    fn element<'a>(entries: &'a Entries, name: &str) -> Item<'a> {
+        let mut item = Item::new("m.toml", "element", 1, entries);
+        item.name = name.to_string();
+        item
+    }
+
+    #[test]
+    fn an_unknown_key_is_named_with_the_nearest_asked_key() {
+        let d = doc("\nfn_max = 20.0\npaek = 1.1\n");
+        let clutch = element(&d, "clutch");
+        assert_eq!(clutch.req_f64("fn_max").unwrap(), 20.0);
+        // asked but absent: still a known key
+        assert_eq!(clutch.opt_f64("peak").unwrap(), None);
+        let e = clutch.finish(&[]).unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown key 'paek' for this element; did you mean 'peak'?"
+        );
+        assert_eq!(e.kind, ErrorKind::Model);
+        assert_eq!(e.file.as_deref(), Some("m.toml"));
+        assert_eq!(e.line, Some(3));
+        assert_eq!(e.element.as_deref(), Some("clutch"));
+        assert_eq!(e.key.as_deref(), Some("paek"));
+    }
+
+    #[test]
+    fn only_asked_and_allowed_keys_are_known() {
+        let d = doc("fn_max = 20.0\npaek = 1.1\n");
+        let clutch = element(&d, "clutch");
+        clutch.req_f64("fn_max").unwrap();
+        // 'peak' never asked for: no suggestion
+        let e = clutch.finish(&[]).unwrap_err();
+        assert_eq!(e.message, "unknown key 'paek' for this element");
+        let e = clutch.finish(&["peak"]).unwrap_err();
+        assert!(e.message.ends_with("did you mean 'peak'?"), "{e}");
+        assert!(clutch.finish(&["paek"]).is_ok());
+        // a section has no element name: the table is named instead
+        let d = doc("stop_tme = 1.0\n");
+        let sim = Item::new("m.toml", "simulation", 1, &d);
+        assert_eq!(sim.opt_f64("stop_time").unwrap(), None);
+        let e = sim.finish(&[]).unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown key 'stop_tme' for [simulation]; did you mean 'stop_time'?"
+        );
+        assert_eq!(e.element, None);
+    }
+
+    #[test]
+    fn a_sub_item_names_its_keys_with_the_prefix() {
+        let d = doc("tube = { stiffness = 1.0, dampnig = 2.0 }\n");
+        let shaft = element(&d, "shaft");
+        let tube = shaft.sub("tube").unwrap().expect("present");
+        assert_eq!(tube.req_f64("stiffness").unwrap(), 1.0);
+        assert_eq!(tube.opt_f64("damping").unwrap(), None);
+        let e = tube.finish(&[]).unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown key 'dampnig' for this tube; did you mean 'tube.damping'?"
+        );
+        assert_eq!(e.key.as_deref(), Some("tube.dampnig"));
+        assert_eq!(e.element.as_deref(), Some("shaft"));
+        // the parent asked for the table itself
+        assert!(shaft.finish(&[]).is_ok());
+        let d = doc("tube = 1.0\n");
+        let e = element(&d, "shaft").sub("tube").err().expect("not a table");
+        assert_eq!(e.message, "expected a table { ... }, found float");
+    }
+
+    #[test]
+    fn a_missing_key_names_a_near_unread_key_at_the_header() {
+        let d = doc("\n\nd_rot = 1.0\n");
+        let mount = element(&d, "mount");
+        let e = mount.req_f64("c_rot").unwrap_err();
+        assert_eq!(
+            e.message,
+            "missing required parameter 'c_rot' (a number) (line 3 has 'd_rot': a \
+             misspelling of 'c_rot'?)"
+        );
+        assert_eq!(e.line, Some(1));
+        assert_eq!(e.key.as_deref(), Some("c_rot"));
+        // once read, d_rot is a key of its own and no misspelling
+        let mount = element(&d, "mount");
+        assert_eq!(mount.opt_f64("d_rot").unwrap(), Some(1.0));
+        let e = mount.req_f64("c_rot").unwrap_err();
+        assert_eq!(e.message, "missing required parameter 'c_rot' (a number)");
+    }
+
+    #[test]
+    fn a_duplicate_key_is_named_at_its_second_line() {
+        for (text, key, line) in [
+            ("a = 1\nb = 2\na = 3\n", "a", 3),
+            ("\"x y\" = 1\n\"x y\" = 2\n", "x y", 2),
+            ("[t]\nkey = 1\n\nkey = 2\n", "key", 4),
+        ] {
+            let e = parse_document(text, "m.toml").unwrap_err();
+            assert_eq!(e.kind, ErrorKind::Parse, "{e}");
+            assert!(e.message.contains("duplicate key"), "{e}");
+            assert_eq!(e.file.as_deref(), Some("m.toml"), "{e}");
+            assert_eq!(e.line, Some(line), "{text:?}: {e}");
+            assert_eq!(e.key.as_deref(), Some(key), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn numbers_must_be_finite() {
+        let d = doc(
+            "ratios = [4.17,\n  inf, 1.0]\nneg = [-inf]\nnan_entry = [1.0, nan]\n\
+             ints = [1, 2.5]\nwords = [1.0, \"x\"]\nscalar = nan\n",
+        );
+        let gear = element(&d, "gear");
+        assert_eq!(gear.opt_f64_list("ints").unwrap(), Some(vec![1.0, 2.5]));
+        assert_eq!(gear.opt_f64_list("absent").unwrap(), None);
+        for (key, line, message) in [
+            ("ratios", 1, "entry 2 must be a finite number, found inf"),
+            ("neg", 3, "entry 1 must be a finite number, found -inf"),
+            ("nan_entry", 4, "entry 2 must be a finite number, found NaN"),
+            ("words", 6, "expected an array of numbers, found string"),
+        ] {
+            let e = gear.opt_f64_list(key).unwrap_err();
+            assert_eq!(e.message, message);
+            assert_eq!(e.key.as_deref(), Some(key));
+            assert_eq!(e.line, Some(line), "{key}: {e}");
+        }
+        let e = gear.opt_f64("scalar").unwrap_err();
+        assert_eq!(e.message, "expected a finite number, found NaN");
+    }
+
+    /// A fresh folder of this test run for files of the test `tag`.
+    fn scratch(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("drivefeel-spec-{}-{tag}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn read_model_file_takes_regular_utf8_files_up_to_the_limit() {
+        let dir = scratch("read");
+        let at_limit = dir.join("at_limit.toml");
+        std::fs::write(&at_limit, vec![b'#'; MAX_FILE_BYTES as usize]).unwrap();
+        assert_eq!(
+            read_model_file(&at_limit).unwrap().len() as u64,
+            MAX_FILE_BYTES
+        );
+        let above = dir.join("above.toml");
+        std::fs::write(&above, vec![b'#'; MAX_FILE_BYTES as usize + 1]).unwrap();
+        assert_eq!(
+            read_model_file(&above).unwrap_err(),
+            "larger than 16 MiB: not a model file"
+        );
+        let latin1 = dir.join("latin1.toml");
+        std::fs::write(&latin1, b"name = \"M\xfcller\"\n").unwrap();
+        assert_eq!(read_model_file(&latin1).unwrap_err(), "not UTF-8 text");
+        assert_eq!(read_model_file(&dir).unwrap_err(), "not a regular file");
+        assert!(read_model_file(&dir.join("absent.toml")).is_err());
+        #[cfg(unix)]
+        {
+            let link = dir.join("link.toml");
+            std::os::unix::fs::symlink(&at_limit, &link).unwrap();
+            assert_eq!(read_model_file(&link).unwrap().len() as u64, MAX_FILE_BYTES);
+            assert_eq!(
+                read_model_file(std::path::Path::new("/dev/zero")).unwrap_err(),
+                "not a regular file"
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

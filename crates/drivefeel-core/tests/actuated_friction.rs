@@ -1,30 +1,13 @@
 //! The pressure-actuated friction elements `LockupClutch` and `WheelBrake` (actuator.rs,
 //! friction.rs, elements/torsional_damper.rs; docs/friction.md) against closed forms.
 
-use drivefeel_core::{Model, SimOptions, SimResult};
+use drivefeel_core::{Model, SimResult};
+
+mod common;
+use common::{check_error, col, event_time, line_of, load_error, run_with, tolerances};
 
 fn run_tight(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-10),
-            atol: Some(1e-12),
-            ..Default::default()
-        })
-        .expect("model runs")
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name)
-        .unwrap_or_else(|| panic!("no column {name} in {:?}", r.names))
-}
-
-fn event_time(r: &SimResult, what: &str) -> f64 {
-    r.events
-        .iter()
-        .find(|e| e.description.contains(what))
-        .unwrap_or_else(|| panic!("no event '{what}' in {:?}", r.events))
-        .time
+    run_with(src, &tolerances(1e-10, 1e-12))
 }
 
 // Lock-up clutch geometry: n = 2 surfaces on 0.10 < r < 0.13 m, piston 0.02 m^2.
@@ -449,37 +432,21 @@ fn wheel_brake_starts_steady_on_its_pedal() {
 
 // ---- bad inputs: errors name the file, the line, the element and the key ----
 
-fn fail(src: &str) -> drivefeel_core::Error {
-    match Model::from_str(src, "bad.toml") {
-        Ok(_) => panic!("model was accepted"),
-        Err(e) => e,
-    }
-}
-
 fn check(e: &drivefeel_core::Error, src: &str, needle: &str, el: &str, key: &str, words: &str) {
-    let msg = e.to_string();
-    let line = src[..src.find(needle).expect("needle")]
-        .matches('\n')
-        .count()
-        + 1;
-    assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
-    assert_eq!(e.line, Some(line), "{msg}");
-    assert_eq!(e.element.as_deref(), Some(el), "{msg}");
-    assert_eq!(e.key.as_deref(), Some(key), "{msg}");
-    assert!(msg.contains(words), "message '{msg}' lacks '{words}'");
+    check_error(e, line_of(src, needle), Some(el), Some(key), words);
 }
 
 #[test]
 fn bad_lockup_inputs() {
     for (j, words) in [("J = 0.0", "found 0"), ("J = -1.0", "found -1")] {
         let src = damper_model(1e5, 0.0, 0.0).replace(&format!("J = {JH}"), j);
-        let e = fail(&src);
+        let e = load_error(&src);
         check(&e, &src, "damper = {", "lu", "damper.J", "index problem");
         assert!(e.to_string().contains(words), "{e}");
     }
     let src = damper_model(1e5, 0.0, 0.0).replace(&format!(", J = {JH}"), "");
     check(
-        &fail(&src),
+        &load_error(&src),
         &src,
         "damper = {",
         "lu",
@@ -488,7 +455,7 @@ fn bad_lockup_inputs() {
     );
     let src = two_inertias("pressure = 1e5\nT_actuator = -0.1", 0.0, 0.0, 0.0, 1.0, "");
     check(
-        &fail(&src),
+        &load_error(&src),
         &src,
         "T_actuator",
         "lu",
@@ -498,7 +465,7 @@ fn bad_lockup_inputs() {
     let src = two_inertias("pressure = 1e5", 0.0, 0.0, 0.0, 1.0, "")
         .replace(&format!("A_piston = {A}"), "A_piston = 0.0");
     check(
-        &fail(&src),
+        &load_error(&src),
         &src,
         "A_piston",
         "lu",
@@ -506,16 +473,30 @@ fn bad_lockup_inputs() {
         "must be > 0",
     );
     let src = two_inertias("pressure = 1e5\nR_mean = 0.1", 0.0, 0.0, 0.0, 1.0, "");
-    check(&fail(&src), &src, "R_mean", "lu", "R_mean", "not both");
+    check(
+        &load_error(&src),
+        &src,
+        "R_mean",
+        "lu",
+        "R_mean",
+        "not both",
+    );
 }
 
 #[test]
 fn bad_wheel_brake_inputs() {
     let src = wheel(1.0, "1.0", "", 1.0).replace("p_max = 10000000", "p_max = -5e6");
-    check(&fail(&src), &src, "p_max", "brake", "p_max", "must be > 0");
+    check(
+        &load_error(&src),
+        &src,
+        "p_max",
+        "brake",
+        "p_max",
+        "must be > 0",
+    );
     let src = wheel(1.0, "1.0", "T_actuator = -0.05", 1.0);
     check(
-        &fail(&src),
+        &load_error(&src),
         &src,
         "T_actuator",
         "brake",
@@ -524,7 +505,7 @@ fn bad_wheel_brake_inputs() {
     );
     let src = wheel(1.0, "1.0", "", 1.0).replace("A_piston = 1e-3", "A_piston = -1e-3");
     check(
-        &fail(&src),
+        &load_error(&src),
         &src,
         "A_piston",
         "brake",
@@ -532,7 +513,14 @@ fn bad_wheel_brake_inputs() {
         "must be > 0",
     );
     let src = wheel(1.0, "1.5", "", 1.0);
-    check(&fail(&src), &src, "pedal = 1.5", "brake", "pedal", "[0, 1]");
+    check(
+        &load_error(&src),
+        &src,
+        "pedal = 1.5",
+        "brake",
+        "pedal",
+        "[0, 1]",
+    );
     for (start, words) in [("\"full\"", "or \"steady\""), ("-1e5", "must be >= 0")] {
         let src = wheel(
             1.0,
@@ -540,6 +528,13 @@ fn bad_wheel_brake_inputs() {
             &format!("T_actuator = 0.05\np_start = {start}"),
             1.0,
         );
-        check(&fail(&src), &src, "p_start", "brake", "p_start", words);
+        check(
+            &load_error(&src),
+            &src,
+            "p_start",
+            "brake",
+            "p_start",
+            words,
+        );
     }
 }

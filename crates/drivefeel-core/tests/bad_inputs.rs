@@ -4,7 +4,7 @@
 use drivefeel_core::{ErrorKind, Model};
 
 mod common;
-use common::line_of;
+use common::{check_error, line_of, load_or_run_error};
 
 const BASE: &str = r#"
 [simulation]
@@ -47,31 +47,6 @@ name = "J2"
 J = 1.0
 "#;
 
-fn fail(src: &str) -> drivefeel_core::Error {
-    match Model::from_str(src, "bad.toml") {
-        Ok(m) => match m.simulate() {
-            Ok(_) => panic!("model was accepted"),
-            Err(e) => e,
-        },
-        Err(e) => e,
-    }
-}
-
-fn check(
-    e: &drivefeel_core::Error,
-    line: usize,
-    element: Option<&str>,
-    key: Option<&str>,
-    words: &str,
-) {
-    let msg = e.to_string();
-    assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
-    assert_eq!(e.line, Some(line), "{msg}");
-    assert_eq!(e.element.as_deref(), element, "{msg}");
-    assert_eq!(e.key.as_deref(), key, "{msg}");
-    assert!(msg.contains(words), "message '{msg}' lacks '{words}'");
-}
-
 #[test]
 fn the_base_model_is_valid() {
     let m = Model::from_str(BASE, "ok.toml").expect("valid");
@@ -82,8 +57,8 @@ fn the_base_model_is_valid() {
 #[test]
 fn unknown_element_type() {
     let src = BASE.replace("type = \"Clutch\"", "type = \"Klutch\"");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "\"Klutch\""),
         Some("clutch"),
@@ -95,10 +70,10 @@ fn unknown_element_type() {
 #[test]
 fn missing_required_parameter() {
     let src = BASE.replace("fn_max = 20.0\n", "");
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     // reported at the element's header line
     let line = line_of(&src, "type = \"Clutch\"") - 1;
-    check(
+    check_error(
         &e,
         line,
         Some("clutch"),
@@ -111,8 +86,8 @@ fn missing_required_parameter() {
 fn zero_and_negative_inertia() {
     for bad in ["J = 0.0", "J = -2.0"] {
         let src = BASE.replacen("J = 1.0", bad, 1);
-        let e = fail(&src);
-        check(&e, line_of(&src, bad), Some("J1"), Some("J"), "must be > 0");
+        let e = load_or_run_error(&src);
+        check_error(&e, line_of(&src, bad), Some("J1"), Some("J"), "must be > 0");
     }
 }
 
@@ -122,8 +97,8 @@ fn connection_to_undefined_element_or_flange() {
         "[\"clutch.flange_b\", \"J2.flange_a\"]",
         "[\"clutch.flange_b\", \"J3.flange_a\"]",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "J3.flange_a"),
         Some("J3"),
@@ -134,8 +109,8 @@ fn connection_to_undefined_element_or_flange() {
         "[\"clutch.flange_b\", \"J2.flange_a\"]",
         "[\"clutch.flange_c\", \"J2.flange_a\"]",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "clutch.flange_c"),
         Some("clutch"),
@@ -150,8 +125,8 @@ fn table_abscissa_not_increasing() {
         "fn_max = 20.0",
         "fn_max = 20.0\nmu_pos = [[0.0, 0.5], [1.0, 0.4], [0.5, 0.3]]",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "mu_pos"),
         Some("clutch"),
@@ -170,7 +145,7 @@ fn network_part_without_inertia() {
         "[\"clutch.flange_b\", \"J2.flange_a\"],",
         "[\"clutch.flange_b\", \"J2.flange_a\"],\n  [\"J2.flange_b\", \"loose.flange_a\"],\n  [\"loose.flange_b\", \"loose2.flange_a\"],",
     );
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     assert_eq!(e.kind, ErrorKind::Model);
     let msg = e.to_string();
     assert!(msg.contains("no inertia"), "{msg}");
@@ -184,7 +159,7 @@ fn algebraic_signal_loop() {
     let src = BASE.to_string()
         + "\n[[signal]]\ntype = \"Add\"\nname = \"a\"\ninputs = [\"drive\", \"b\"]\n"
         + "\n[[signal]]\ntype = \"Gain\"\nname = \"b\"\ninput = \"a\"\nk = 0.5\n";
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     let msg = e.to_string();
     assert!(msg.contains("algebraic loop through signals"), "{msg}");
     assert!(
@@ -204,7 +179,7 @@ fn algebraic_signal_loop() {
 #[test]
 fn malformed_toml() {
     let src = BASE.replace("J = 1.0\nw_start", "J = = 1.0\nw_start");
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     assert_eq!(e.kind, ErrorKind::Parse);
     assert_eq!(e.file.as_deref(), Some("bad.toml"));
     assert_eq!(e.line, Some(line_of(&src, "J = = 1.0")), "{e}");
@@ -214,8 +189,8 @@ fn malformed_toml() {
 #[test]
 fn misspelt_key_is_not_ignored() {
     let src = BASE.replace("fn_max = 20.0", "fn_max = 20.0\npaek = 1.1");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "paek"),
         Some("clutch"),
@@ -227,8 +202,8 @@ fn misspelt_key_is_not_ignored() {
 #[test]
 fn undefined_signal_reference() {
     let src = BASE.replace("tau = \"drive\"", "tau = \"drvie\"");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "\"drvie\""),
         Some("torque"),
@@ -243,8 +218,8 @@ fn unknown_output() {
         "output_interval = 0.01",
         "output_interval = 0.01\noutputs = [\"J1.w\", \"J1.omega\"]",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "outputs"),
         None,
@@ -275,7 +250,7 @@ name = "J2"
 J = 1.0
 w_start = 3.0
 "#;
-    let e = fail(src);
+    let e = load_or_run_error(src);
     assert!(e.to_string().contains("inconsistent initial speeds"), "{e}");
     assert!(e.element.is_some());
 }
@@ -300,7 +275,7 @@ fn friction_with_both_sides_on_one_body() {
         "[\"clutch.flange_b\", \"J2.flange_a\"],",
         "[\"clutch.flange_b\", \"J1.flange_a\"],",
     );
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     let msg = e.to_string();
     assert!(msg.contains("can never slip"), "{msg}");
     assert_eq!(e.element.as_deref(), Some("clutch"), "{msg}");
@@ -426,17 +401,17 @@ fn tooth_counts_that_cannot_mesh() {
     ];
     for (from, to, el, key, words) in cases {
         let src = GEARSETS.replacen(from, to, 1);
-        let e = fail(&src);
+        let e = load_or_run_error(&src);
         let line = line_of(&src, to.lines().last().unwrap());
-        check(&e, line, Some(el), Some(key), words);
+        check_error(&e, line, Some(el), Some(key), words);
     }
 }
 
 #[test]
 fn ring_not_larger_than_the_sun() {
     let src = GEARSETS.replacen("z_ring = 71", "z_ring = 37", 1);
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "z_ring = 37"),
         Some("pg"),
@@ -444,8 +419,8 @@ fn ring_not_larger_than_the_sun() {
         "more teeth than the sun it surrounds (z_sun = 37), found 37",
     );
     let src = GEARSETS.replacen("z_ring = 85", "z_ring = 35", 1);
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "z_ring = 35"),
         Some("rv"),
@@ -458,8 +433,8 @@ fn ring_not_larger_than_the_sun() {
 fn planets_that_cannot_be_assembled() {
     // 37 + 71 = 108 is not divisible by 5
     let src = GEARSETS.replacen("n_planets = 4", "n_planets = 5", 1);
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "n_planets = 5"),
         Some("pg"),
@@ -468,8 +443,8 @@ fn planets_that_cannot_be_assembled() {
     );
     // Ravigneaux: 38 + 85 = 123 = 3 * 41, but 85 - 31 = 54 is not divisible by 41
     let src = GEARSETS.replacen("n_planets = 3", "n_planets = 41", 1);
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "n_planets = 41"),
         Some("rv"),
@@ -483,8 +458,8 @@ fn torque_split_outside_zero_one() {
     for bad in ["0.0", "1.0", "-0.2", "1.5"] {
         let to = format!("torque_split = {bad}");
         let src = GEARSETS.replacen("torque_split = 0.4", &to, 1);
-        let e = fail(&src);
-        check(
+        let e = load_or_run_error(&src);
+        check_error(
             &e,
             line_of(&src, &to),
             Some("cd"),
@@ -512,13 +487,13 @@ fn differential_with_a_missing_side() {
     ] {
         let src = GEARSETS.replacen(conn, "", 1);
         assert_ne!(src, GEARSETS);
-        let e = fail(&src);
+        let e = load_or_run_error(&src);
         let header = if el == "diff" {
             "type = \"Differential\""
         } else {
             "type = \"CentreDifferential\""
         };
-        check(
+        check_error(
             &e,
             line_of(&src, header) - 1,
             Some(el),
@@ -574,8 +549,8 @@ fn the_shaft_model_is_valid() {
 #[test]
 fn shaft_compliance_table_not_increasing() {
     let src = SHAFT.replace("[0.02, 150.0]", "[0.02, 40.0]");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "table = [["),
         Some("s"),
@@ -583,8 +558,8 @@ fn shaft_compliance_table_not_increasing() {
         "torque is not strictly increasing: row 3 has 40 after 50",
     );
     let src = SHAFT.replace("[0.02, 150.0]", "[0.01, 150.0]");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "table = [["),
         Some("s"),
@@ -599,8 +574,8 @@ fn shaft_negative_yield_torque() {
         "model = \"table\"\ntable = [[0.0, 0.0], [0.01, 50.0], [0.02, 150.0]]",
         "model = \"plastic\"\nc = 5000.0\ntau_y = -10.0\nh = 500.0",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "tau_y = -10.0"),
         Some("s"),
@@ -615,8 +590,8 @@ fn shaft_geometry_and_stiffness_both_given() {
         "model = \"table\"\ntable = [[0.0, 0.0], [0.01, 50.0], [0.02, 150.0]]\nd = 1.0\nJ = 0.002",
         "model = \"linear\"\nc = 5000.0\nouter_diameter = 0.025\nlength = 0.6\nmaterial = \"steel\"",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "c = 5000.0"),
         Some("s"),
@@ -629,8 +604,8 @@ fn shaft_geometry_and_stiffness_both_given() {
 fn shaft_bad_part_keys() {
     // a misspelt key inside a part, an unknown law, an unknown material
     let src = SHAFT.replace("b = 0.01\n", "b = 0.01\nbb = 0.02\n");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "bb = 0.02"),
         Some("s"),
@@ -638,8 +613,8 @@ fn shaft_bad_part_keys() {
         "unknown key 'bb' for this joint_a",
     );
     let src = SHAFT.replace("model = \"backlash\"", "model = \"elastic\"");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "\"elastic\""),
         Some("s"),
@@ -650,8 +625,8 @@ fn shaft_bad_part_keys() {
         "d = 1.0\nJ = 0.002",
         "outer_diameter = 0.03\nlength = 0.5\nmaterial = \"wood\"",
     );
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "\"wood\""),
         Some("s"),
@@ -660,13 +635,13 @@ fn shaft_bad_part_keys() {
     );
     // the misspelt table is named as a possible misspelling
     let src = SHAFT.replace("\n[element.tube]\n", "\n[element.tub]\n");
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     let hint = format!(
         "missing required table 'tube' (e.g. tube = {{ model = \"linear\", c = 5000.0 }}) \
          (line {} has 'tub': a misspelling of 'tube'?)",
         line_of(&src, "[element.tub]")
     );
-    check(
+    check_error(
         &e,
         line_of(&src, "name = \"s\"") - 2,
         Some("s"),
@@ -678,8 +653,8 @@ fn shaft_bad_part_keys() {
 #[test]
 fn shaft_massless_node_between_compliant_parts() {
     let src = SHAFT.replace("J = 0.001\n", "").replace("J = 0.002\n", "");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "[element.tube]"),
         Some("s"),
@@ -691,8 +666,8 @@ fn shaft_massless_node_between_compliant_parts() {
 #[test]
 fn shaft_part_that_is_not_a_table() {
     let src = SHAFT.replace("name = \"s\"\n", "name = \"s\"\njoint_b = 5.0\n");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "joint_b = 5.0"),
         Some("s"),
@@ -791,8 +766,8 @@ fn wet_clutch_bad_geometry_roughness_modulus() {
         ),
     ] {
         let src = WET.replace(from, to);
-        let e = fail(&src);
-        check(&e, line_of(&src, to), Some("wet"), Some(key), words);
+        let e = load_or_run_error(&src);
+        check_error(&e, line_of(&src, to), Some("wet"), Some(key), words);
     }
 }
 
@@ -804,8 +779,8 @@ fn wet_clutch_oil_viscosity_must_fall_with_temperature() {
         "oil_viscosity = [[40.0, 29.5], [40.0, 5.83]]",
     ] {
         let src = WET.replace("oil_viscosity = [[40.0, 29.5], [100.0, 5.83]]", bad);
-        let e = fail(&src);
-        check(
+        let e = load_or_run_error(&src);
+        check_error(
             &e,
             line_of(&src, bad),
             Some("wet"),
@@ -818,8 +793,8 @@ fn wet_clutch_oil_viscosity_must_fall_with_temperature() {
 #[test]
 fn wet_clutch_temperature_below_absolute_zero() {
     let src = WET.replace("temperature = 80.0", "temperature = -300.0");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "temperature = -300.0"),
         Some("wet"),
@@ -827,8 +802,8 @@ fn wet_clutch_temperature_below_absolute_zero() {
         "below absolute zero",
     );
     let src = WET.replace("[[40.0, 29.5]", "[[-280.0, 29.5]");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "oil_viscosity"),
         Some("wet"),
@@ -840,8 +815,8 @@ fn wet_clutch_temperature_below_absolute_zero() {
 #[test]
 fn wet_clutch_unknown_model_and_missing_temperature() {
     let src = WET.replace("n_surfaces = 4", "model = \"viscous\"\nn_surfaces = 4");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "model = \"viscous\""),
         Some("wet"),
@@ -849,8 +824,8 @@ fn wet_clutch_unknown_model_and_missing_temperature() {
         "unknown model 'viscous'",
     );
     let src = WET.replace("temperature = 80.0\n", "");
-    let e = fail(&src);
-    check(
+    let e = load_or_run_error(&src);
+    check_error(
         &e,
         line_of(&src, "type = \"WetClutch\"") - 1,
         Some("wet"),
@@ -868,9 +843,9 @@ fn diffsol_bdf_without_the_feature() {
         "output_interval = 0.01",
         "output_interval = 0.01\nmethod = \"diffsol_bdf\"",
     );
-    let e = fail(&src);
+    let e = load_or_run_error(&src);
     assert_eq!(e.kind, ErrorKind::Model);
-    check(
+    check_error(
         &e,
         line_of(&src, "method = "),
         None,

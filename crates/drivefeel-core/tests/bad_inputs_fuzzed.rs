@@ -6,22 +6,7 @@ use drivefeel_core::{ErrorKind, Model};
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::line_of;
-
-fn example(rel: &str) -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples")
-        .join(rel);
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// The error of loading `src` (the test fails if it loads).
-fn load_err(src: &str) -> drivefeel_core::Error {
-    match Model::from_str(src, "bad.toml") {
-        Ok(_) => panic!("model was accepted"),
-        Err(e) => e,
-    }
-}
+use common::{example_src, line_of, load_error};
 
 /// `src` with the `k`-th (1-based) line that starts with `key =` inside the table that holds
 /// `anchor` replaced by `new_line`.
@@ -70,7 +55,7 @@ J = 1.0
 #[test]
 fn a_misspelt_required_key_is_named_with_its_match() {
     let src = SIMPLE.replace("stop_time = 1.0", "stop_tme = 1.0");
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Model, "{msg}");
     assert_eq!(e.line, Some(line_of(&src, "[simulation]")), "{msg}");
@@ -86,14 +71,14 @@ fn a_misspelt_required_key_is_named_with_its_match() {
 #[test]
 fn an_unknown_key_suggests_the_nearest_known_one() {
     let src = SIMPLE.replace("fn_max = 20.0", "fn_max = 20.0\npaek = 1.1");
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.key.as_deref(), Some("paek"), "{msg}");
     assert_eq!(e.element.as_deref(), Some("clutch"), "{msg}");
     assert!(msg.contains("did you mean 'peak'?"), "{msg}");
     // nothing close: no suggestion
     let src = SIMPLE.replace("fn_max = 20.0", "fn_max = 20.0\nzzzzzz = 1.1");
-    let msg = load_err(&src).to_string();
+    let msg = load_error(&src).to_string();
     assert!(
         msg.contains("unknown key 'zzzzzz'") && !msg.contains("did you mean"),
         "{msg}"
@@ -103,7 +88,7 @@ fn an_unknown_key_suggests_the_nearest_known_one() {
 #[test]
 fn a_duplicate_toml_key_is_named() {
     let src = SIMPLE.replace("J = 1.0\n", "J = 1.0\nJ = 2.0\n");
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Parse, "{msg}");
     assert_eq!(e.key.as_deref(), Some("J"), "{msg}");
@@ -117,7 +102,7 @@ fn a_duplicate_output_is_a_model_error_at_the_outputs_key() {
         "output_interval = 0.01",
         "output_interval = 0.01\noutputs = [\"J1.w\", \"J2.w\", \"J1.w\"]",
     );
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Model, "{msg}");
     assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
@@ -128,12 +113,12 @@ fn a_duplicate_output_is_a_model_error_at_the_outputs_key() {
 
 #[test]
 fn gear_ratios_must_be_finite() {
-    let base = example("driveline/GearboxLosses.toml");
+    let base = example_src("driveline/GearboxLosses.toml");
     Model::from_str(&base, "bad.toml").expect("the example is valid");
     for bad in ["inf", "-inf", "nan"] {
         let src = base.replacen("ratios = [4.17,", &format!("ratios = [{bad},"), 1);
         assert_ne!(src, base);
-        let e = load_err(&src);
+        let e = load_error(&src);
         let msg = e.to_string();
         assert_eq!(e.key.as_deref(), Some("ratios"), "{msg}");
         assert_eq!(e.line, Some(line_of(&src, "ratios =")), "{msg}");
@@ -147,7 +132,7 @@ const CONVERTERS: &str = "converter/ConverterSteadyVsDynamic.toml";
 
 #[test]
 fn a_steady_converter_checks_the_dynamic_models_keys_it_carries() {
-    let base = example(CONVERTERS);
+    let base = example_src(CONVERTERS);
     Model::from_str(&base, "bad.toml").expect("the example is valid");
     let cases = [
         (
@@ -171,7 +156,7 @@ fn a_steady_converter_checks_the_dynamic_models_keys_it_carries() {
     ];
     for (key, line, words) in cases {
         let src = set_key(&base, "name = \"tc_s\"", key, line);
-        let e = load_err(&src);
+        let e = load_error(&src);
         let msg = e.to_string();
         assert_eq!(e.element.as_deref(), Some("tc_s"), "{msg}");
         assert_eq!(e.key.as_deref(), Some(key), "{msg}");
@@ -182,7 +167,7 @@ fn a_steady_converter_checks_the_dynamic_models_keys_it_carries() {
 
 #[test]
 fn a_dynamic_converter_checks_the_steady_models_keys_it_carries() {
-    let base = example(CONVERTERS);
+    let base = example_src(CONVERTERS);
     let cases = [
         ("TR", "TR = [nan, 1.0]", "entry 1 must be a finite number"),
         ("K", "K = [-147.6]", "has 1 entries but SR has 13"),
@@ -190,7 +175,7 @@ fn a_dynamic_converter_checks_the_steady_models_keys_it_carries() {
     ];
     for (key, line, words) in cases {
         let src = set_key(&base, "name = \"tc_d\"", key, line);
-        let e = load_err(&src);
+        let e = load_error(&src);
         let msg = e.to_string();
         assert_eq!(e.element.as_deref(), Some("tc_d"), "{msg}");
         assert_eq!(e.key.as_deref(), Some(key), "{msg}");
@@ -200,14 +185,14 @@ fn a_dynamic_converter_checks_the_steady_models_keys_it_carries() {
 
 #[test]
 fn an_oil_temperature_must_be_finite() {
-    let base = example(CONVERTERS);
+    let base = example_src(CONVERTERS);
     let src = set_key(
         &base,
         "name = \"tc_d\"",
         "rho",
         "oil = \"DexronVI\"\ntemperature = nan",
     );
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.element.as_deref(), Some("tc_d"), "{msg}");
     assert_eq!(e.key.as_deref(), Some("temperature"), "{msg}");
@@ -236,7 +221,7 @@ name = "load"
 J = 1.0
 w_start = 10.0
 "#;
-    let e = load_err(src);
+    let e = load_error(src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Model, "{msg}");
     assert_eq!(e.element.as_deref(), Some("tc"), "{msg}");
@@ -255,7 +240,7 @@ w_start = 10.0
 
 /// An experiment file in a fresh folder that names `vehicle`.
 fn experiment_naming(dir: &Path, vehicle: &str) -> PathBuf {
-    let src = example("vehicles/Launch.toml");
+    let src = example_src("vehicles/Launch.toml");
     let line = src
         .lines()
         .find(|l| l.starts_with("vehicle ="))
@@ -307,8 +292,8 @@ fn special_and_foreign_files_are_refused_naming_the_key_that_named_them() {
 #[test]
 fn a_solver_failure_names_the_element_that_dominated_it() {
     // too few steps for the launch: the error test of some state set the step size
-    let src =
-        example("msl/CoupledClutches.toml").replace("[simulation]", "[simulation]\nmax_steps = 20");
+    let src = example_src("msl/CoupledClutches.toml")
+        .replace("[simulation]", "[simulation]\nmax_steps = 20");
     let m = Model::from_str(&src, "bad.toml").expect("valid");
     let e = m.simulate().expect_err("too few steps");
     let msg = e.to_string();
@@ -363,7 +348,7 @@ fn a_result_above_max_output_mb_is_refused_before_the_run() {
 
 #[test]
 fn an_energy_audit_that_does_not_close_is_a_warning() {
-    let base = example("msl/LossyGearDemo2.toml");
+    let base = example_src("msl/LossyGearDemo2.toml");
     let r = Model::from_str(&base, "ok.toml")
         .unwrap()
         .simulate()
@@ -394,7 +379,7 @@ fn inertias_that_add_up_to_infinity_are_named() {
         "[\"clutch.flange_b\", \"J2.flange_a\"]",
         "[\"clutch.flange_b\", \"J2.flange_a\"], [\"J2.flange_b\", \"J3.flange_a\"]",
     ) + "\n[[element]]\ntype = \"Inertia\"\nname = \"J3\"\nJ = 1e308\n";
-    let e = load_err(&src);
+    let e = load_error(&src);
     let msg = e.to_string();
     assert_eq!(e.kind, ErrorKind::Model, "{msg}");
     assert!(msg.contains("add up to inf"), "{msg}");

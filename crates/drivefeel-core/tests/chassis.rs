@@ -2,26 +2,10 @@
 
 use drivefeel_core::elements::chassis::{Params, G};
 use drivefeel_core::elements::tyre::Tyre;
-use drivefeel_core::{Model, SimResult};
+use drivefeel_core::Model;
 
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate()
-        .expect("model runs")
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name).unwrap_or_else(|| panic!("no column {name}"))
-}
-
-fn last(r: &SimResult, name: &str) -> f64 {
-    *col(r, name).last().unwrap()
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
-}
+mod common;
+use common::{check_error, col, examples_dir, last, load_error, rel, run};
 
 /// A chassis alone (free wheels) with extra keys.
 fn alone(sim: &str, keys: &str) -> String {
@@ -267,20 +251,11 @@ tyre = {{ PKX1 = 1e-9, PKX2 = 0.0, PHX1 = 0.0, PHX2 = 0.0, PVX1 = 0.0, PVX2 = 0.
 }
 
 fn bad(keys: &str) -> drivefeel_core::Error {
-    let src = alone("stop_time = 1.0\noutput_interval = 0.1", keys);
-    match Model::from_str(&src, "bad.toml") {
-        Ok(_) => panic!("accepted: {keys}"),
-        Err(e) => e,
-    }
+    load_error(&alone("stop_time = 1.0\noutput_interval = 0.1", keys))
 }
 
 fn check(e: &drivefeel_core::Error, line: usize, key: &str, words: &str) {
-    let msg = e.to_string();
-    assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
-    assert_eq!(e.line, Some(line), "{msg}");
-    assert_eq!(e.element.as_deref(), Some("car"), "{msg}");
-    assert_eq!(e.key.as_deref(), Some(key), "{msg}");
-    assert!(msg.contains(words), "message '{msg}' lacks '{words}'");
+    check_error(e, line, Some("car"), Some(key), words);
 }
 
 #[test]
@@ -326,11 +301,7 @@ fn bad_inputs_name_element_and_key() {
 /// The shipped example runs.
 #[test]
 fn the_example_runs() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/vehicles/ChassisCoastDown.toml"
-    );
-    let r = Model::from_file(std::path::Path::new(path))
+    let r = Model::from_file(&examples_dir().join("vehicles/ChassisCoastDown.toml"))
         .expect("example compiles")
         .simulate()
         .expect("example runs");

@@ -1,24 +1,9 @@
 //! Element and network behaviour against closed forms and conservation laws.
 
-use drivefeel_core::{Model, SimOptions, SimResult};
+use drivefeel_core::{Model, SimOptions};
 
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate()
-        .expect("model runs")
-}
-
-fn last(r: &SimResult, name: &str) -> f64 {
-    *r.column(name)
-        .unwrap_or_else(|| panic!("no column {name}"))
-        .last()
-        .unwrap()
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
-}
+mod common;
+use common::{event_time, last, rel, run, run_with, tolerances};
 
 /// Two unequal inertias held together by a stuck clutch under a constant torque accelerate as
 /// one body, a = T/(J1+J2), and the clutch carries tau = J2 T/(J1+J2).
@@ -99,12 +84,8 @@ J = 0.5
     let r = run(src);
     // tau = 0.4 * 0.5 * 10 = 2 N m; slip w2 - w1 = -10 + 2 t (1/0.5 + 1/2) = -10 + 5 t
     let t_lock = 2.0;
-    let ev = r
-        .events
-        .iter()
-        .find(|e| e.description.contains("-1 -> 0"))
-        .expect("locks");
-    assert!((ev.time - t_lock).abs() < 1e-9, "lock at {}", ev.time);
+    let lock = event_time(&r, "-1 -> 0");
+    assert!((lock - t_lock).abs() < 1e-9, "lock at {lock}");
     // momentum: (2*10)/(2.5) = 8 rad/s after lock
     assert!(rel(last(&r, "J1.w"), 8.0) < 1e-9);
     assert!(rel(last(&r, "J2.w"), 8.0) < 1e-9);
@@ -189,14 +170,7 @@ J = 0.7
     assert!(rel(1.0 / period, f) < 1e-5, "f = {} vs {f}", 1.0 / period);
     // Undamped, the energy residual is the BDF's own numerical damping: it must shrink with the
     // tolerance (it is integration error, not bookkeeping).
-    let m = Model::from_str(src, "test.toml").unwrap();
-    let tight = m
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-11),
-            atol: Some(1e-14),
-            ..Default::default()
-        })
-        .unwrap();
+    let tight = run_with(src, &tolerances(1e-11, 1e-14));
     assert!(r.energy.relative_residual < 1e-6, "{:?}", r.energy);
     assert!(
         tight.energy.relative_residual < 0.1 * r.energy.relative_residual,
@@ -276,20 +250,8 @@ name = "ramp"
 height = 1.0
 duration = 0.5
 "#;
-    let r = Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-10),
-            atol: Some(1e-12),
-            ..Default::default()
-        })
-        .expect("model runs");
-    let lock = r
-        .events
-        .iter()
-        .find(|e| e.description.contains("-1 -> 0"))
-        .expect("the clutch locks")
-        .time;
+    let r = run_with(src, &tolerances(1e-10, 1e-12));
+    let lock = event_time(&r, "-1 -> 0");
     assert!((lock - 0.1f64.sqrt()).abs() < 1e-8, "locked at {lock}");
     let t = r.column("time").unwrap();
     let v = r.column("clutch.w_rel").unwrap();

@@ -3,29 +3,12 @@
 
 use drivefeel_core::elements::engine::{preset, EngineData, PRESETS};
 use drivefeel_core::spec::{parse_document, SVal, V};
-use drivefeel_core::{Model, SimResult};
-use std::path::PathBuf;
+use drivefeel_core::Model;
 
 mod common;
-use common::line_of;
+use common::{check_error, col, example_src, examples_dir, last, line_of, load_or_run_error, run};
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
-
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .unwrap_or_else(|e| panic!("model compiles: {e}"))
-        .simulate()
-        .unwrap_or_else(|e| panic!("simulates: {e}"))
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name)
-        .unwrap_or_else(|| panic!("no column {name} in {:?}", r.names))
-}
-
-fn last(r: &SimResult, name: &str) -> f64 {
-    *col(r, name).last().unwrap()
-}
 
 /// The engine's flange on a huge inertia (speed constant to ~1e-10 rad/s over the run), the
 /// idle controller and limiter off.
@@ -420,13 +403,6 @@ fn energy_audit_of_a_run_up() {
     assert!(e.relative_residual < 1e-6, "{e:?}");
 }
 
-fn example(name: &str) -> (String, PathBuf) {
-    let p =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../examples/vehicles/{name}"));
-    let s = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    (s, p)
-}
-
 fn num(v: &SVal) -> f64 {
     v.as_f64().expect("a number")
 }
@@ -446,7 +422,7 @@ fn rows(v: &SVal, scale: f64) -> Vec<Vec<f64>> {
 #[test]
 fn example_engine_files_match_the_presets() {
     for name in PRESETS {
-        let (text, _) = example(&format!("engines/{name}.toml"));
+        let text = example_src(&format!("vehicles/engines/{name}.toml"));
         let doc = parse_document(&text, name).unwrap();
         let (_, _, el) = doc.iter().find(|(k, _, _)| k == "element").unwrap();
         let V::Arr(items) = &el.v else { panic!() };
@@ -522,31 +498,22 @@ fn example_engine_files_match_the_presets() {
 /// The run-up example runs.
 #[test]
 fn run_up_example_runs() {
-    let (_, p) = example("EngineRunUp.toml");
+    let p = examples_dir().join("vehicles/EngineRunUp.toml");
     let r = Model::from_file(&p).unwrap().simulate().unwrap();
     assert!(r.energy.relative_residual < 1e-6, "{:?}", r.energy);
 }
 
 // ---- bad inputs: file, line, element and key ----
 
-fn fail(src: &str) -> drivefeel_core::Error {
-    match Model::from_str(src, "bad.toml") {
-        Ok(m) => match m.simulate() {
-            Ok(_) => panic!("model was accepted"),
-            Err(e) => e,
-        },
-        Err(e) => e,
-    }
-}
-
 fn check(src: &str, line_needle: &str, element: &str, key: &str, words: &str) {
-    let e = fail(src);
-    let msg = e.to_string();
-    assert_eq!(e.file.as_deref(), Some("bad.toml"), "{msg}");
-    assert_eq!(e.line, Some(line_of(src, line_needle)), "{msg}");
-    assert_eq!(e.element.as_deref(), Some(element), "{msg}");
-    assert_eq!(e.key.as_deref(), Some(key), "{msg}");
-    assert!(msg.contains(words), "message '{msg}' lacks '{words}'");
+    let e = load_or_run_error(src);
+    check_error(
+        &e,
+        line_of(src, line_needle),
+        Some(element),
+        Some(key),
+        words,
+    );
 }
 
 fn engine_model(body: &str) -> String {

@@ -19,16 +19,11 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+mod common;
+use common::examples_dir;
+
 /// Only to catch a hang: a load takes milliseconds.
 const HANG: Duration = Duration::from_secs(30);
-
-fn core_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn examples_dir() -> PathBuf {
-    core_dir().join("../../examples")
-}
 
 /// The name the fuzz target gives its input, `examples/vehicles/<name>` (so that an
 /// experiment's `vehicle = "Car1500FR.toml"` resolves), here with the regression's own file
@@ -163,7 +158,7 @@ fn expectation(src: &str) -> Expect {
 
 #[test]
 fn fuzz_regressions_load_without_panic() {
-    let dir = core_dir().join("tests/fuzz_regressions");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
     let results = files_in(&dir, Some("toml"))
         .into_iter()
         .map(|p| {

@@ -1,7 +1,10 @@
 //! Planetary, Ravigneaux and differentials against the Willis relations, torque and power
 //! balance, and the published ZF 6HP26 ratios (docs/gearsets.md).
 
-use drivefeel_core::{Model, SimResult};
+use drivefeel_core::SimResult;
+
+mod common;
+use common::{col, run};
 
 /// One `[[element]]` table.
 fn el(kind: &str, name: &str, params: &str) -> String {
@@ -35,17 +38,6 @@ fn model(body: &str, conns: &[String], stop: f64) -> String {
         stop / 200.0,
         conns.join(",\n  ")
     )
-}
-
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "gearsets.toml")
-        .unwrap_or_else(|e| panic!("{e}\n{src}"))
-        .simulate()
-        .unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name).unwrap_or_else(|| panic!("no column {name}"))
 }
 
 /// Torque into the gear set from a driven body: its source torque minus J a.

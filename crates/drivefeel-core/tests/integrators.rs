@@ -13,13 +13,12 @@ use drivefeel_core::model::Method;
 use drivefeel_core::newton_matrix::NewtonMatrix;
 use drivefeel_core::result::EventRecord;
 use drivefeel_core::{Model, SimOptions, SimResult};
-use std::path::PathBuf;
+
+mod common;
+use common::examples_dir;
 
 fn model(rel: &str) -> Model {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples")
-        .join(rel);
-    Model::from_file(&p).expect("example compiles")
+    Model::from_file(&examples_dir().join(rel)).expect("example compiles")
 }
 
 fn run(m: &mut Model, method: Method, stop: Option<f64>, tight: bool) -> SimResult {

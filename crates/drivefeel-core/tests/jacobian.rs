@@ -10,8 +10,11 @@ use drivefeel_core::jacobian::fd_step;
 use drivefeel_core::Model;
 use std::path::PathBuf;
 
+mod common;
+use common::examples_dir;
+
 fn examples() -> Vec<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+    let root = examples_dir();
     let mut out = Vec::new();
     for dir in [
         "msl",

@@ -2,50 +2,34 @@
 //! (docs/shafts.md).
 
 use drivefeel_core::elements::shaft::{material, tube_properties};
-use drivefeel_core::{Model, SimOptions, SimResult};
+use drivefeel_core::{SimOptions, SimResult};
 use std::f64::consts::PI;
 
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate()
-        .expect("model runs")
-}
+mod common;
+use common::{col, last, rel, run, run_with, tolerances};
 
 /// A run with tight tolerances and the energy audit on.
 fn run_tight(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-10),
-            atol: Some(1e-12),
+    run_with(
+        src,
+        &SimOptions {
             energy_audit: Some(true),
-            ..Default::default()
-        })
-        .expect("model runs")
+            ..tolerances(1e-10, 1e-12)
+        },
+    )
 }
 
 /// Undamped runs: the energy residual is then the BDF's own numerical damping (at rtol 1e-10
 /// about 1e-7 of the energy for the backlash case below, the same as for `ElastoBacklash`), so
 /// the conservation tests run at rtol 1e-12, atol 1e-14.
 fn run_conservative(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-12),
-            atol: Some(1e-14),
+    run_with(
+        src,
+        &SimOptions {
             energy_audit: Some(true),
-            ..Default::default()
-        })
-        .expect("model runs")
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name).unwrap_or_else(|| panic!("no column {name}"))
-}
-
-fn last(r: &SimResult, name: &str) -> f64 {
-    *col(r, name).last().unwrap()
+            ..tolerances(1e-12, 1e-14)
+        },
+    )
 }
 
 /// Value of column `name` at the last row with `time <= t`.
@@ -53,10 +37,6 @@ fn at(r: &SimResult, name: &str, t: f64) -> f64 {
     let time = col(r, "time");
     let i = time.iter().rposition(|&x| x <= t + 1e-12).unwrap();
     col(r, name)[i]
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
 }
 
 /// A header: fixed flange_a, inertia J on flange_b, optional torque source on J.

@@ -2,7 +2,10 @@
 //! three capacity notations, continuity through SR = 1 and zero speed, reversal symmetry, the
 //! energy audit of a launch, and bad inputs.
 
-use drivefeel_core::{Model, SimOptions, SimResult};
+use drivefeel_core::{Model, SimResult};
+
+mod common;
+use common::{rel, run, run_with, tolerances};
 
 /// GM 4L60E (physics.md §1.3, table A; ADVISOR TX_AUTO4_4L60E).
 const SR: [f64; 12] = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95];
@@ -63,17 +66,6 @@ TR = {tr}
 
 fn first(r: &SimResult, name: &str) -> f64 {
     r.column(name).unwrap_or_else(|| panic!("no column {name}"))[0]
-}
-
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "tc.toml")
-        .unwrap_or_else(|e| panic!("{e}"))
-        .simulate()
-        .unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
 }
 
 #[test]
@@ -173,14 +165,7 @@ tau_nominal = -40.0
 w_nominal = 100.0
 "#;
     let src = model(&cap, 80.0, 0.0, extra);
-    let r = Model::from_str(&src, "tc.toml")
-        .unwrap()
-        .simulate_with(&SimOptions {
-            rtol: Some(1e-9),
-            atol: Some(1e-11),
-            ..Default::default()
-        })
-        .unwrap();
+    let r = run_with(&src, &tolerances(1e-9, 1e-11));
     let e = &r.energy;
     assert!(e.relative_residual < 1e-6, "{e:?}");
     assert!(e.dissipated > 0.0);

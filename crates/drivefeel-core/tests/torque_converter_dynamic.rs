@@ -4,8 +4,10 @@
 //! the turbine torque behind the steady model and its shrinking with the fluid inertance, the
 //! single-key switch, and bad inputs.
 
-use drivefeel_core::{Model, SimOptions, SimResult};
-use std::path::PathBuf;
+use drivefeel_core::{Model, SimOptions};
+
+mod common;
+use common::{col, examples_dir, run, run_with, tolerances};
 
 const RHO: f64 = 850.0;
 const R: [f64; 3] = [0.115, 0.070, 0.065];
@@ -125,27 +127,13 @@ table = [[0.0, 27.0], [0.5, 27.0], [0.55, 180.0], [2.0, 180.0], [2.05, 450.0], [
     )
 }
 
-fn compile(src: &str) -> Model {
-    Model::from_str(src, "tc.toml").unwrap_or_else(|e| panic!("{e}"))
-}
-
 fn tight() -> SimOptions {
-    SimOptions {
-        rtol: Some(1e-9),
-        atol: Some(1e-11),
-        ..Default::default()
-    }
-}
-
-fn col<'a>(r: &'a SimResult, n: &str) -> &'a [f64] {
-    r.column(n).unwrap_or_else(|| panic!("no column {n}"))
+    tolerances(1e-9, 1e-11)
 }
 
 #[test]
 fn launch_conserves_angular_momentum_and_energy() {
-    let r = compile(&launch("dynamic", ""))
-        .simulate_with(&tight())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let r = run_with(&launch("dynamic", ""), &tight());
     let e = &r.energy;
     assert!(e.relative_residual < 1e-6, "energy audit: {e:?}");
     let (mut worst, mut worst_def) = (0.0f64, 0.0f64);
@@ -273,9 +261,7 @@ fn stall_steady_state_matches_the_closed_form() {
     let q0 = x * wp * AREA;
     let tp = cap * wp * wp;
     let sig = format!("[[signal]]\ntype = \"Constant\"\nname = \"eng\"\nk = {tp:e}");
-    let r = compile(&stall("dynamic", 0.3, wp, q0, &sig, ""))
-        .simulate_with(&tight())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let r = run_with(&stall("dynamic", 0.3, wp, q0, &sig, ""), &tight());
     let n = col(&r, "engine.w").len();
     for k in [0, n - 1] {
         let g = |q: &str| col(&r, q)[k];
@@ -321,9 +307,7 @@ fn turbine_torque_lags_the_steady_model_and_the_lag_shrinks_with_the_inertance()
                 .replace(&format!("S_turbine = {}", S[1]), "S_turbine = 0")
                 .replace(&format!("S_stator = {}", S[2]), "S_stator = 0");
         }
-        let r = compile(&src)
-            .simulate_with(&tight())
-            .unwrap_or_else(|e| panic!("{e}"));
+        let r = run_with(&src, &tight());
         let tt = col(&r, "tc.tau_turbine");
         assert!(
             (tt[0] - tr * t0).abs() < 1e-6 * t0,
@@ -366,8 +350,7 @@ fn turbine_torque_lags_the_steady_model_and_the_lag_shrinks_with_the_inertance()
 
 #[test]
 fn the_model_key_alone_switches_and_both_launches_agree() {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples/converter/ConverterSteadyVsDynamic.toml");
+    let p = examples_dir().join("converter/ConverterSteadyVsDynamic.toml");
     let text = std::fs::read_to_string(&p).unwrap();
     let r = Model::from_file(&p)
         .unwrap_or_else(|e| panic!("{e}"))
@@ -530,7 +513,7 @@ w_start = {wt}
             wt = sr[k] * wp,
             tc = tc_block("dynamic", 0.3),
         );
-        let r = compile(&src).simulate().unwrap_or_else(|e| panic!("{e}"));
+        let r = run(&src);
         let n = col(&r, "tc.TR").len() - 1;
         let kk = wp / col(&r, "tc.tau_impeller")[n].sqrt() / RPM;
         let tr = col(&r, "tc.TR")[n];
@@ -560,8 +543,7 @@ w_start = {wt}
 #[test]
 fn benchmark_launches_run_and_close_their_energy_audit() {
     for m in ["Steady", "Dynamic"] {
-        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join(format!("../../examples/converter/Launch10s{m}.toml"));
+        let p = examples_dir().join(format!("converter/Launch10s{m}.toml"));
         let r = Model::from_file(&p)
             .unwrap_or_else(|e| panic!("{e}"))
             .simulate()

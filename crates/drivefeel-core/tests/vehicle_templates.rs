@@ -2,14 +2,10 @@
 //! (The shipped vehicle's physics is tested in tests/python/test_vehicle.py.)
 
 use drivefeel_core::Model;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 mod common;
-use common::line_of;
-
-fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/vehicles")
-}
+use common::{example_src, line_of};
 
 /// Write the shipped vehicle with `edit` applied and an experiment (the shipped launch with
 /// `exp_edit`) into a fresh directory; load the experiment.
@@ -20,8 +16,8 @@ fn load_edited(
 ) -> (drivefeel_core::Error, String, String, PathBuf) {
     let dir = std::env::temp_dir().join(format!("drivefeel-vt-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let veh = edit(std::fs::read_to_string(examples().join("Car1500FR.toml")).unwrap());
-    let exp = exp_edit(std::fs::read_to_string(examples().join("Launch.toml")).unwrap());
+    let veh = edit(example_src("vehicles/Car1500FR.toml"));
+    let exp = exp_edit(example_src("vehicles/Launch.toml"));
     std::fs::write(dir.join("Car1500FR.toml"), &veh).unwrap();
     let path = dir.join("Launch.toml");
     std::fs::write(&path, &exp).unwrap();

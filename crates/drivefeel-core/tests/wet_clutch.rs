@@ -5,25 +5,9 @@
 use drivefeel_core::oil::Oil;
 use drivefeel_core::{Model, SimOptions, SimResult};
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
-fn example_src(rel: &str) -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples")
-        .join(rel);
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-fn run(src: &str) -> SimResult {
-    Model::from_str(src, "test.toml")
-        .expect("model compiles")
-        .simulate()
-        .expect("simulation runs")
-}
-
-fn col<'a>(r: &'a SimResult, name: &str) -> &'a [f64] {
-    r.column(name).unwrap_or_else(|| panic!("no column {name}"))
-}
+mod common;
+use common::{col, event_time, example_src, run};
 
 /// An inertia at rest held by the clutch against the housing, pressed by a constant force
 /// from t = 0 (`p_start = pressure`, no spring): the film alone.
@@ -247,12 +231,7 @@ fn cold_engagement_torque_rises_earlier_and_steeper() {
         let w50 = window_rate(r, 0.05);
         // the film torque that appears when the piston reaches the pack (the first sample
         // after the engagement event)
-        let kiss = r
-            .events
-            .iter()
-            .find(|e| e.description.contains("2 -> -1"))
-            .expect("the clutch engages")
-            .time;
+        let kiss = event_time(r, "2 -> -1");
         let (t, tau) = (col(r, "time"), col(r, "clutch.tau"));
         let k = t.iter().rposition(|&x| x == kiss).expect("event row");
         let step = tau[k].abs();
@@ -365,12 +344,7 @@ fn coulomb_model_matches_its_closed_form() {
     let rm = 2.0 / 3.0 * (b.powi(3) - a.powi(3)) / (b * b - a * a);
     let tau = 0.12 * (3e5 * 0.00983 - 300.0) * rm * 4.0;
     let t_lock = 0.56 * 100.0 / tau;
-    let lock = r
-        .events
-        .iter()
-        .find(|e| e.description.contains("-1 -> 0"))
-        .expect("locks")
-        .time;
+    let lock = event_time(&r, "-1 -> 0");
     println!("Coulomb model: lock at {lock} s, closed form {t_lock} s");
     assert!((lock - t_lock).abs() < 1e-6 * t_lock);
     let e = &r.energy;
