@@ -6,25 +6,20 @@
 #![allow(clippy::result_large_err)]
 
 pub mod actuator;
-pub mod bdf;
-pub mod dopri;
 pub mod elements;
 pub mod error;
 pub mod friction;
 pub mod hybrid;
-pub mod integrator;
 pub mod jacobian;
-pub mod linalg;
 pub mod linearize;
 pub mod lossy_gear;
 pub mod model;
 pub mod network;
-pub mod newton_matrix;
 pub mod oil;
 pub mod result;
-pub mod roots;
 pub mod signals;
 pub mod simulate;
+pub mod solver;
 pub mod spec;
 pub mod table;
 pub mod vehicle;

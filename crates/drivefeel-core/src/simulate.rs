@@ -10,15 +10,15 @@
 //! steps are long. Angles asked for as outputs are ordinary states (an output row then needs
 //! one interpolation).
 
-use crate::bdf::Bdf;
-use crate::dopri::Dopri5;
 use crate::error::{Error, Result};
 use crate::hybrid::System;
-#[cfg(feature = "diffsol")]
-use crate::integrator;
-use crate::integrator::{Integrator, StepOutcome};
 use crate::model::{Method, Settings};
 use crate::result::{EnergyAudit, EventRecord, SimResult, AUDIT_TOLERANCE};
+use crate::solver::bdf::Bdf;
+#[cfg(feature = "diffsol")]
+use crate::solver::diffsol_bdf;
+use crate::solver::dopri::Dopri5;
+use crate::solver::integrator::{Integrator, StepOutcome};
 #[cfg(feature = "diffsol")]
 use diffsol::{NalgebraMat, OdeBuilder, OdeSolverProblem};
 use std::cell::RefCell;
@@ -167,7 +167,7 @@ fn diffsol_problem(
     t0: f64,
     nroots: usize,
     s: &Settings,
-) -> Result<OdeSolverProblem<impl integrator::DenseEqn>> {
+) -> Result<OdeSolverProblem<impl diffsol_bdf::DenseEqn>> {
     let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
     let y_init = y.to_vec();
     let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
@@ -233,7 +233,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
         Method::DiffsolBdf => {
             problem = diffsol_problem(&sys, &y, t0, nroots, s)?;
             Box::new(
-                integrator::Bdf::new(&problem)
+                diffsol_bdf::Bdf::new(&problem)
                     .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?,
             )
         }

@@ -10,8 +10,8 @@
 //! it on); without it the project's BDF is still checked against the converged solution.
 
 use drivefeel_core::model::Method;
-use drivefeel_core::newton_matrix::NewtonMatrix;
 use drivefeel_core::result::EventRecord;
+use drivefeel_core::solver::newton_matrix::NewtonMatrix;
 use drivefeel_core::{Model, SimOptions, SimResult};
 use std::path::PathBuf;
 

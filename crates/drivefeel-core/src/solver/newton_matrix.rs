@@ -23,7 +23,7 @@
 //! and bands. The elimination is exact for the Jacobian it was built from: it changes the cost
 //! of a Newton iteration, not its result (up to rounding).
 
-use crate::linalg::Lu;
+use super::linalg::Lu;
 
 #[derive(Debug, Clone)]
 pub struct NewtonMatrix {

@@ -8,7 +8,7 @@
 //! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
 //! for a while).
 
-use crate::integrator::StateFn as RootFn;
+use super::integrator::StateFn as RootFn;
 
 /// Buffers of the root search (no allocation per step).
 pub struct RootFinder {

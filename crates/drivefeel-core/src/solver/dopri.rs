@@ -16,9 +16,9 @@
 //! integrator still works, with many steps). The RHS is called through boxed closures; the
 //! stages live in preallocated vectors (no allocation per step).
 
-use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
+use super::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
+use super::roots::RootFinder;
 use crate::result::SolverStats;
-use crate::roots::RootFinder;
 
 type Rhs<'a> = Box<StateFn<'a>>;
 

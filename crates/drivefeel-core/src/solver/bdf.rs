@@ -30,10 +30,10 @@
 //! interpolating polynomial of the last step. No allocation per step (only at restarts and new
 //! Jacobians: the partition and its coupling lists).
 
-use crate::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
-use crate::newton_matrix::NewtonMatrix;
+use super::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
+use super::newton_matrix::NewtonMatrix;
+use super::roots::RootFinder;
 use crate::result::SolverStats;
-use crate::roots::RootFinder;
 
 type Rhs<'a> = Box<StateFn<'a>>;
 /// The Jacobian `df/dy` at `(t, y)`, row-major `n x n`.

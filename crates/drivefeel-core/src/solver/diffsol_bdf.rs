@@ -1,81 +1,21 @@
-//! The project's integrator trait, and its implementation on diffsol's BDF (pinned `=0.19.0`;
-//! its API changes every minor release, so nothing else in the crate touches diffsol). diffsol
-//! is the reference solver, behind the cargo feature `diffsol` (off by default): without it
-//! only the trait and its helpers are compiled.
-//!
-//! The hybrid layer drives the integrator one step at a time: stop at the next time event,
-//! locate roots, move the state back to a root, and restart at order 1 with a new state
-//! after an event.
+//! diffsol's BDF (pinned `=0.19.0`) behind the project's [`Integrator`] trait:
+//! `method = "diffsol_bdf"`, the reference the project's BDF is checked against. diffsol's API
+//! changes every minor release, so nothing else in the crate touches diffsol; this module is
+//! compiled only with the cargo feature `diffsol` (off by default).
 
+use super::integrator::{Integrator, StepOutcome};
 use crate::result::SolverStats;
-#[cfg(feature = "diffsol")]
 use diffsol::{
     NalgebraContext, NalgebraLU, NalgebraMat, NalgebraVec, OdeEquationsImplicit, OdeSolverMethod,
     OdeSolverProblem, OdeSolverState, OdeSolverStopReason, Vector,
 };
 
-pub enum StepOutcome {
-    /// An internal step to `t()`.
-    Internal,
-    /// A root function changed sign at this time (the index of one of them).
-    Root(f64, usize),
-    /// The stop time was reached; `t()` equals it.
-    Stop,
-}
-
-pub trait Integrator {
-    fn t(&self) -> f64;
-    /// The state at `t()`.
-    fn state(&self, y: &mut [f64]);
-    fn step(&mut self) -> Result<StepOutcome, String>;
-    fn set_stop_time(&mut self, t: f64) -> Result<(), String>;
-    /// Dense output between the last two steps.
-    fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String>;
-    /// Move the state back to a root inside the last step.
-    fn move_back(&mut self, t: f64) -> Result<(), String>;
-    /// Replace the state, at time `t` (the event instant), and restart at order 1 with a fresh
-    /// step size.
-    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String>;
-    fn stats(&self) -> SolverStats;
-    /// The state that dominated the last failed error test or Newton iteration, if the
-    /// integrator tracks it: a failure names its element.
-    fn worst_state(&self) -> Option<usize> {
-        None
-    }
-}
-
-/// `g(t, y, out)`: a function of the state written into `out` (a right-hand side, root
-/// functions, a row-major Jacobian), as the project's integrators take them.
-pub type StateFn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
-
-/// `t` as the new stop time, which must lie after the current time `now`.
-pub fn checked_stop(t: f64, now: f64) -> Result<f64, String> {
-    if t <= now {
-        return Err(format!("stop time {t} is not after the current time {now}"));
-    }
-    Ok(t)
-}
-
-/// Whether a dense-output request `t` lies in the last step `[t0, t1]` (to a relative 1e-9 of
-/// the step).
-pub fn check_in_step(t: f64, t0: f64, t1: f64) -> Result<(), String> {
-    let tol = 1e-9 * (t1 - t0).max(1e-300);
-    if t < t0 - tol || t > t1 + tol {
-        return Err(format!(
-            "interpolation at {t} outside the last step [{t0}, {t1}]"
-        ));
-    }
-    Ok(())
-}
-
 /// The equations diffsol builds from our closures, on nalgebra dense vectors and matrices.
-#[cfg(feature = "diffsol")]
 pub trait DenseEqn:
     OdeEquationsImplicit<T = f64, V = NalgebraVec<f64>, M = NalgebraMat<f64>, C = NalgebraContext>
 {
 }
 
-#[cfg(feature = "diffsol")]
 impl<E> DenseEqn for E where
     E: OdeEquationsImplicit<
         T = f64,
@@ -90,7 +30,6 @@ impl<E> DenseEqn for E where
 /// a fresh solver from the modified state: order 1, a new step size, and a Jacobian of the new
 /// mode (a Jacobian left over from the previous mode lets the Newton corrections leak across
 /// the new stuck constraints).
-#[cfg(feature = "diffsol")]
 pub struct Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,
@@ -101,7 +40,6 @@ where
     scratch: std::cell::RefCell<Option<NalgebraVec<f64>>>,
 }
 
-#[cfg(feature = "diffsol")]
 impl<'a, Eqn> Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,
@@ -125,21 +63,18 @@ where
     }
 }
 
-#[cfg(feature = "diffsol")]
 fn copy_out<V: Vector<T = f64>>(v: &V, y: &mut [f64]) {
     for (i, yi) in y.iter_mut().enumerate() {
         *yi = v.get_index(i);
     }
 }
 
-#[cfg(feature = "diffsol")]
 fn copy_in<V: Vector<T = f64>>(y: &[f64], v: &mut V) {
     for (i, yi) in y.iter().enumerate() {
         v.set_index(i, *yi);
     }
 }
 
-#[cfg(feature = "diffsol")]
 fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics) {
     acc.steps += s.number_of_steps;
     acc.error_test_failures += s.number_of_error_test_failures;
@@ -150,7 +85,6 @@ fn add_stats(acc: &mut SolverStats, s: &diffsol::ode_solver::OdeSolverStatistics
     acc.factorizations += s.number_of_linear_solver_setups;
 }
 
-#[cfg(feature = "diffsol")]
 impl<'a, Eqn> Integrator for Bdf<'a, Eqn>
 where
     Eqn: DenseEqn + 'a,
