@@ -1,5 +1,5 @@
 //! drivefeel-core: the simulator. Mechanical network, friction elements with exact stick-slip,
-//! hybrid BDF integration, model files. See `docs/architecture.md`.
+//! hybrid BDF integration (the numerics in [`solver`]), model files. See `docs/architecture.md`.
 
 // Errors carry file, line, element, key and time; they are rare and never on a hot path, so
 // their size does not matter.

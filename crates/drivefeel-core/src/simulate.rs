@@ -1,5 +1,7 @@
 //! The run loop: integrate within a mode, stop at time events and roots, settle the modes,
-//! restart; record outputs on the grid plus both sides of every event.
+//! restart; record outputs on the grid plus both sides of every event. The integrators see the
+//! system through [`Equations`], implemented here for a `RefCell<System>`: the loop changes
+//! the system's modes between steps.
 //!
 //! The energy audit's quadratures (dissipated energy, source work) feed nothing back into the
 //! dynamics. They are integrated outside the integrator's state, by Gauss-Legendre over each
@@ -18,11 +20,31 @@ use crate::solver::bdf::Bdf;
 #[cfg(feature = "diffsol")]
 use crate::solver::diffsol_bdf;
 use crate::solver::dopri::Dopri5;
-use crate::solver::integrator::{Integrator, StepOutcome};
-#[cfg(feature = "diffsol")]
-use diffsol::{NalgebraMat, OdeBuilder, OdeSolverProblem};
+use crate::solver::integrator::{Equations, Integrator, StepOutcome};
 use std::cell::RefCell;
-use std::rc::Rc;
+
+/// The system of the current mode as the integrators see it; the run loop changes the mode
+/// (`borrow_mut`) only between steps.
+impl Equations for RefCell<System> {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.borrow().rhs(t, y, dy)
+    }
+    fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) {
+        self.borrow().jacobian(t, y, jac)
+    }
+    fn jacobian_pattern(&self, pat: &mut [bool]) {
+        self.borrow().jacobian_pattern(pat)
+    }
+    fn jac_mul(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) {
+        self.borrow().jac_mul(t, y, v, out)
+    }
+    fn roots(&self, t: f64, y: &[f64], r: &mut [f64]) {
+        self.borrow().roots(t, y, r)
+    }
+    fn n_roots(&self) -> usize {
+        self.borrow().n_roots()
+    }
+}
 
 struct Recorder {
     columns: Vec<Vec<f64>>,
@@ -111,6 +133,24 @@ const GAUSS3: [(f64, f64); 3] = [
 ];
 
 impl Quads {
+    /// The quadratures from `t0`, with the rule for `s.method`.
+    fn new(sys: &System, s: &Settings, t0: f64) -> Quads {
+        let nq = sys.n_quad();
+        Quads {
+            rule: match s.method {
+                Method::Bdf => &GAUSS2,
+                #[cfg(feature = "diffsol")]
+                Method::DiffsolBdf => &GAUSS2,
+                Method::Dopri5 => &GAUSS3,
+            },
+            ta: t0,
+            at_ta: sys.initial_quads(),
+            scratch: sys.initial_quads(),
+            rates: vec![0.0; nq],
+            ybuf: vec![0.0; sys.n_y],
+        }
+    }
+
     /// Integrals from `ta` to `tb` (inside the last step) added to `at_ta`, into `scratch`.
     fn integrate_to(
         &mut self,
@@ -159,160 +199,434 @@ pub fn run_to_end_state(sys0: System, u0: &[f64], s: &Settings) -> Result<(Syste
     run_inner(sys0, u0, s).map(|(_, sys, y)| (sys, y))
 }
 
-/// diffsol's problem over the system's closures (`method = "diffsol_bdf"`).
-#[cfg(feature = "diffsol")]
-fn diffsol_problem(
-    sys: &Rc<RefCell<System>>,
-    y: &[f64],
-    t0: f64,
-    nroots: usize,
-    s: &Settings,
-) -> Result<OdeSolverProblem<impl diffsol_bdf::DenseEqn>> {
-    let (s1, s2, s3) = (sys.clone(), sys.clone(), sys.clone());
-    let y_init = y.to_vec();
-    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
-        .t0(t0)
-        .rtol(s.rtol)
-        .atol(vec![s.atol; y.len()])
-        .rhs_implicit(
-            move |x: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| s1.borrow().rhs(t, x, dy),
-            move |x: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| {
-                s2.borrow().jac_mul(t, x, v, out)
-            },
-        )
-        .init(
-            move |_p: &[f64], _t: f64, y0: &mut [f64]| y0.copy_from_slice(&y_init),
-            y.len(),
-        )
-        .root(
-            move |x: &[f64], _p: &[f64], t: f64, r: &mut [f64]| s3.borrow().roots(t, x, r),
-            nroots,
-        )
-        .build()
-        .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
-    problem.ode_options.max_number_timesteps = s.max_steps;
-    // Within a mode the rhs is nearly linear in the state, so its Jacobian hardly changes:
-    // refresh it every 200 steps or when the step size doubles (diffsol's defaults, 50 steps and
-    // 20 %, re-evaluate it about 3x as often for nothing). A mode change builds a fresh solver,
-    // with a fresh Jacobian, anyway. The Newton matrix still follows every step-size change.
-    problem.ode_options.update_rhs_jacobian_after_steps = 200;
-    problem.ode_options.threshold_to_update_rhs_jacobian = 1.0;
-    Ok(problem)
-}
-
+/// The run: its result, the system of its last segment and the state at the stop time.
 fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, System, Vec<f64>)> {
     sys0.set_energy_audit(s.energy_audit);
     let t0 = s.start_time;
     let mut y = sys0.initial_state(t0, u0);
     let init = sys0.handle_event(t0, &mut y, true, None)?;
-    let n_y = sys0.n_y;
-    let e_kin0 = sys0.kinetic_energy(&y[..sys0.n_u]);
-    let e_sto0 = sys0.stored_energy(&y);
-    let nroots = sys0.n_roots();
-    let nq = sys0.n_quad();
-    let mut quads = Quads {
-        rule: match s.method {
-            Method::Bdf => &GAUSS2,
-            #[cfg(feature = "diffsol")]
-            Method::DiffsolBdf => &GAUSS2,
-            Method::Dopri5 => &GAUSS3,
-        },
-        ta: t0,
-        at_ta: sys0.initial_quads(),
-        scratch: sys0.initial_quads(),
-        rates: vec![0.0; nq],
-        ybuf: vec![0.0; n_y],
-    };
-    let sys = Rc::new(RefCell::new(sys0));
+    let e_start = (sys0.kinetic_energy(&y[..sys0.n_u]), sys0.stored_energy(&y));
+    let quads = Quads::new(&sys0, s, t0);
+    let sys = RefCell::new(sys0);
 
     // diffsol's problem is only built when its BDF is asked for; it must outlive the solver
     #[cfg(feature = "diffsol")]
     let problem;
+    let span = s.stop_time - t0;
     let mut integ: Box<dyn Integrator + '_> = match s.method {
         #[cfg(feature = "diffsol")]
         Method::DiffsolBdf => {
-            problem = diffsol_problem(&sys, &y, t0, nroots, s)?;
+            problem = diffsol_bdf::problem(&sys, t0, &y, s.rtol, s.atol, s.max_steps)
+                .map_err(|e| Error::solver(t0, format!("cannot set up the integrator: {e}")))?;
             Box::new(
                 diffsol_bdf::Bdf::new(&problem)
                     .map_err(|e| Error::solver(t0, format!("cannot start the integrator: {e}")))?,
             )
         }
         Method::Bdf => {
-            let (s4, s5, s6, s7) = (sys.clone(), sys.clone(), sys.clone(), sys.clone());
-            let mut dy0 = vec![0.0; n_y];
+            let mut dy0 = vec![0.0; y.len()];
             sys.borrow().rhs(t0, &y, &mut dy0);
-            Box::new(Bdf::new(
-                Box::new(move |t, x, dy| s4.borrow().rhs(t, x, dy)),
-                Box::new(move |t, x, jac| s5.borrow().jacobian(t, x, jac)),
-                Box::new(move |t, x, r| s6.borrow().roots(t, x, r)),
-                Box::new(move |pat| s7.borrow().jacobian_pattern(pat)),
-                nroots,
-                t0,
-                &y,
-                &dy0,
-                s.rtol,
-                s.atol,
-                s.stop_time - t0,
-            ))
+            Box::new(Bdf::new(&sys, t0, &y, &dy0, s.rtol, s.atol, span))
         }
-        Method::Dopri5 => {
-            let (s4, s5) = (sys.clone(), sys.clone());
-            Box::new(Dopri5::new(
-                Box::new(move |t, x, dy| s4.borrow().rhs(t, x, dy)),
-                Box::new(move |t, x, r| s5.borrow().roots(t, x, r)),
-                nroots,
-                t0,
-                &y,
-                s.rtol,
-                s.atol,
-                s.stop_time - t0,
-            ))
-        }
+        Method::Dopri5 => Box::new(Dopri5::new(&sys, t0, &y, s.rtol, s.atol, span)),
     };
 
     let names: Vec<String> = std::iter::once("time".to_string())
         .chain(sys.borrow().outputs.iter().map(|(n, _)| n.clone()))
         .collect();
-    let mut rec = Recorder::new(&names, s, t0)?;
-    let mut events = vec![EventRecord {
-        time: t0,
-        kind: "initial".into(),
-        description: init.changes.join("; "),
-    }];
-    let mut stats_ev = (0usize, 0usize, 0usize, 0usize); // time, state, mode changes, restarts
-    rec.push(&sys.borrow(), t0, &y);
+    let initial = init.changes.join("; ");
+    let mut run = Run::new(&sys.borrow(), s, &names, initial, quads, y, e_start)?;
+    run.until_end(&sys, &mut *integ)?;
+    let end = run.finish(&sys.borrow(), &*integ, names);
+    end
+}
 
-    let t_end = s.stop_time;
-    let dt = s.output_interval;
-    let tscale = t_end.abs().max(t0.abs()).max(1.0);
-    let mut k_grid: u64 = 1;
-    let grid = |k: u64| t0 + k as f64 * dt;
-    let mut ybuf = vec![0.0; n_y];
-    let mut dy = vec![0.0; n_y];
-    let mut last_event_t = f64::NEG_INFINITY;
-    let mut t_restart = t0;
-    let mut same_time_events = 0;
-    let mut root_owner = String::new();
-    let mut fired: Option<usize>;
-    let mut steps: usize = 0;
+/// Counts of the run's events.
+#[derive(Default)]
+struct EventCounts {
+    time: usize,
+    state: usize,
+    mode_changes: usize,
+    restarts: usize,
+}
 
-    // a failure names the state that dominated the integrator's last failed test, and its
-    // element
-    let fail = |t: f64, msg: String, sys: &System, y: &[f64], worst: Option<usize>| {
-        let owner = worst.map(|i| sys.state_owner(i));
-        let by = match &owner {
-            Some((_, state)) => format!(" (dominated by {state})"),
-            None => String::new(),
+/// Where a segment of one mode ended: its time, and for a state event the root function that
+/// fired and the element that owns it.
+struct SegmentEnd {
+    t: f64,
+    root: Option<(usize, String)>,
+}
+
+/// A run in progress: the recorded rows, the quadratures, the events, and the state at the
+/// last event (the integrator holds the state between events).
+struct Run<'s> {
+    s: &'s Settings,
+    t0: f64,
+    /// The scale of the run's times: the tolerance of "the same time" is relative to it.
+    tscale: f64,
+    rec: Recorder,
+    quads: Quads,
+    events: Vec<EventRecord>,
+    counts: EventCounts,
+    /// The next output grid point is `t0 + k_grid output_interval`.
+    k_grid: u64,
+    /// The state at the last event (and at the end of the run).
+    y: Vec<f64>,
+    ybuf: Vec<f64>,
+    dy: Vec<f64>,
+    last_event_t: f64,
+    t_restart: f64,
+    same_time_events: usize,
+    steps: usize,
+    /// Kinetic and stored energy at the start (after the initial event).
+    e_start: (f64, f64),
+}
+
+impl<'s> Run<'s> {
+    /// The run at its start `s.start_time`, in the state `y` after the initial event (whose
+    /// mode changes are `initial`), with its first row recorded.
+    fn new(
+        sys: &System,
+        s: &'s Settings,
+        names: &[String],
+        initial: String,
+        quads: Quads,
+        y: Vec<f64>,
+        e_start: (f64, f64),
+    ) -> Result<Run<'s>> {
+        let t0 = s.start_time;
+        let rec = Recorder::new(names, s, t0)?;
+        let events = vec![EventRecord {
+            time: t0,
+            kind: "initial".into(),
+            description: initial,
+        }];
+        let n_y = y.len();
+        let mut run = Run {
+            s,
+            t0,
+            tscale: s.stop_time.abs().max(t0.abs()).max(1.0),
+            rec,
+            quads,
+            events,
+            counts: EventCounts::default(),
+            k_grid: 1,
+            y,
+            ybuf: vec![0.0; n_y],
+            dy: vec![0.0; n_y],
+            last_event_t: f64::NEG_INFINITY,
+            t_restart: t0,
+            same_time_events: 0,
+            steps: 0,
+            e_start,
         };
-        let e = Error::solver(t, format!("{msg}{by}; state: {}", sys.describe_state(y)));
-        match owner {
-            Some((Some(el), _)) => e.with_element(&el),
-            _ => e,
-        }
-    };
+        run.rec.push(sys, t0, &run.y);
+        Ok(run)
+    }
 
-    // a state that turns non-finite ends the run at once, naming its element
-    let finite = |rec: &mut Recorder, sys: &System| match rec.bad.take() {
+    /// The output grid point `k_grid`.
+    fn grid(&self) -> f64 {
+        self.t0 + self.k_grid as f64 * self.s.output_interval
+    }
+
+    /// Segment after segment to the stop time.
+    fn until_end(&mut self, sys: &RefCell<System>, integ: &mut dyn Integrator) -> Result<()> {
+        loop {
+            if integ.t() >= self.s.stop_time - 1e-14 * self.tscale || self.segment(sys, integ)? {
+                return Ok(());
+            }
+        }
+    }
+
+    /// Integrate in the current mode to the next time event, root or the stop time, and handle
+    /// the event there: whether the run has ended.
+    fn segment(&mut self, sys: &RefCell<System>, integ: &mut dyn Integrator) -> Result<bool> {
+        let t_end = self.s.stop_time;
+        let t_now = integ.t();
+        let next_ev = sys.borrow().signals.next_event(t_now);
+        let t_stop = next_ev.map_or(t_end, |e| e.min(t_end));
+        let is_time_event = next_ev.is_some_and(|e| e <= t_end);
+        // A stop time within rounding of the current time cannot be set (diffsol refuses it):
+        // the event is due now.
+        let immediate = t_stop - t_now <= 1e-13 * self.tscale;
+        if !immediate {
+            integ
+                .set_stop_time(t_stop)
+                .map_err(|e| fail(t_now, e, &sys.borrow(), &self.y, None))?;
+        }
+        let end = self.integrate_segment(sys, integ, t_stop, immediate)?;
+        let (t_ev, state_event) = (end.t, end.root.is_some());
+        self.rows_to_event(&sys.borrow(), integ, t_ev)?;
+        if state_event {
+            integ
+                .move_back(t_ev)
+                .map_err(|e| fail(t_ev, e, &sys.borrow(), &self.y, None))?;
+        }
+        integ.state(&mut self.y);
+        self.rec.push(&sys.borrow(), t_ev, &self.y);
+        if !state_event && (!is_time_event || t_ev >= t_end) {
+            return Ok(true);
+        }
+        self.event(sys, integ, end)?;
+        Ok(t_ev >= t_end - 1e-14 * self.tscale)
+    }
+
+    /// Steps to the end of the segment (a root or the stop time `t_stop`, at once if
+    /// `immediate`), recording the grid rows and the quadratures of every internal step.
+    fn integrate_segment(
+        &mut self,
+        sys: &RefCell<System>,
+        integ: &mut dyn Integrator,
+        t_stop: f64,
+        mut immediate: bool,
+    ) -> Result<SegmentEnd> {
+        loop {
+            finite(&mut self.rec, &sys.borrow())?;
+            self.steps += 1;
+            if self.steps > self.s.max_steps {
+                let msg = format!(
+                    "more than max_steps = {} integration steps",
+                    self.s.max_steps
+                );
+                return Err(self.integrator_failure(sys, integ, msg));
+            }
+            let outcome = if std::mem::take(&mut immediate) {
+                StepOutcome::Stop
+            } else {
+                match integ.step() {
+                    Ok(outcome) => outcome,
+                    Err(e) => {
+                        let msg = format!("integration failed: {e}");
+                        return Err(self.integrator_failure(sys, integ, msg));
+                    }
+                }
+            };
+            match outcome {
+                StepOutcome::Internal => self.rows_of_step(&sys.borrow(), integ, t_stop)?,
+                StepOutcome::Root(tr, idx) => {
+                    let owner = sys.borrow().root_owner(idx);
+                    // the root search may land a rounding error before the segment's start
+                    return Ok(SegmentEnd {
+                        t: tr.max(self.t_restart),
+                        root: Some((idx, owner)),
+                    });
+                }
+                StepOutcome::Stop => {
+                    return Ok(SegmentEnd {
+                        t: t_stop,
+                        root: None,
+                    })
+                }
+            }
+        }
+    }
+
+    /// The error of a failed or endless integration, at the integrator's time and state.
+    fn integrator_failure(
+        &mut self,
+        sys: &RefCell<System>,
+        integ: &dyn Integrator,
+        msg: String,
+    ) -> Error {
+        integ.state(&mut self.ybuf);
+        let sb = sys.borrow();
+        let worst = integ
+            .worst_state()
+            .or_else(|| fastest_rate(&sb, integ.t(), &self.ybuf, self.s));
+        fail(integ.t(), msg, &sb, &self.ybuf, worst)
+    }
+
+    /// After an internal step: the grid rows it covers (short of the segment's end `t_stop`)
+    /// and the quadratures over it.
+    fn rows_of_step(&mut self, sys: &System, integ: &dyn Integrator, t_stop: f64) -> Result<()> {
+        let tc = integ.t();
+        while self.grid() <= tc && self.grid() < t_stop - 1e-12 * self.tscale {
+            let tg = self.grid();
+            integ
+                .interpolate(tg, &mut self.ybuf)
+                .map_err(|e| fail(tc, e, sys, &self.y, None))?;
+            self.rec.push(sys, tg, &self.ybuf);
+            self.k_grid += 1;
+        }
+        self.quads
+            .advance(sys, integ, tc)
+            .map_err(|e| fail(tc, e, sys, &self.y, None))
+    }
+
+    /// The grid rows strictly before the event at `t_ev` (those at it are the event's rows)
+    /// and the quadratures up to it.
+    fn rows_to_event(&mut self, sys: &System, integ: &dyn Integrator, t_ev: f64) -> Result<()> {
+        while self.grid() < t_ev - 1e-12 * self.tscale {
+            let tg = self.grid();
+            integ
+                .interpolate(tg, &mut self.ybuf)
+                .map_err(|e| fail(t_ev, e, sys, &self.y, None))?;
+            self.rec.push(sys, tg, &self.ybuf);
+            self.k_grid += 1;
+        }
+        while self.grid() <= t_ev + 1e-12 * self.tscale {
+            self.k_grid += 1; // covered by the event rows
+        }
+        self.quads
+            .advance(sys, integ, t_ev)
+            .map_err(|e| fail(t_ev, e, sys, &self.y, None))
+    }
+
+    /// The event at the segment's end (the state `y` there): settle the modes, log it, restart
+    /// the integrator, record the row after it.
+    fn event(
+        &mut self,
+        sys: &RefCell<System>,
+        integ: &mut dyn Integrator,
+        end: SegmentEnd,
+    ) -> Result<()> {
+        let t_ev = end.t;
+        self.count_same_time(&sys.borrow(), t_ev)?;
+        let fired = end.root.as_ref().map(|(idx, _)| *idx);
+        let out = sys
+            .borrow_mut()
+            .handle_event(t_ev, &mut self.y, false, fired)?;
+        self.quads.at_ta[0] += out.ke_loss; // dissipated
+        let c = &mut self.counts;
+        if end.root.is_some() {
+            c.state += 1;
+        } else {
+            c.time += 1;
+        }
+        c.mode_changes += out.changes.len();
+        c.restarts += 1;
+        let (kind, description) = match end.root {
+            Some((_, owner)) if out.changes.is_empty() => {
+                ("state", format!("({owner}: no mode change)"))
+            }
+            Some(_) => ("state", out.changes.join("; ")),
+            None => ("time", out.changes.join("; ")),
+        };
+        self.events.push(EventRecord {
+            time: t_ev,
+            kind: kind.into(),
+            description,
+        });
+        sys.borrow().rhs(t_ev, &self.y, &mut self.dy);
+        integ
+            .restart(t_ev, &self.y, &self.dy)
+            .map_err(|e| fail(t_ev, e, &sys.borrow(), &self.y, None))?;
+        self.t_restart = t_ev;
+        self.rec.push(&sys.borrow(), t_ev, &self.y);
+        Ok(())
+    }
+
+    /// Events at the same instant as the last one: more than 50 are chattering, an error.
+    fn count_same_time(&mut self, sys: &System, t_ev: f64) -> Result<()> {
+        if t_ev - self.last_event_t <= 1e-12 * self.tscale {
+            self.same_time_events += 1;
+            if self.same_time_events > 50 {
+                return Err(fail(
+                    t_ev,
+                    "more than 50 events at the same instant (chattering)".into(),
+                    sys,
+                    &self.y,
+                    None,
+                ));
+            }
+        } else {
+            self.same_time_events = 0;
+        }
+        self.last_event_t = t_ev;
+        Ok(())
+    }
+
+    /// The result at the stop time: columns, statistics, events, the energy audit and its
+    /// warning; also the system of the last segment and the final state.
+    fn finish(
+        mut self,
+        sys: &System,
+        integ: &dyn Integrator,
+        names: Vec<String>,
+    ) -> Result<(SimResult, System, Vec<f64>)> {
+        finite(&mut self.rec, sys)?;
+        let mut stats = integ.stats();
+        stats.time_events = self.counts.time;
+        stats.state_events = self.counts.state;
+        stats.mode_changes = self.counts.mode_changes;
+        stats.restarts = self.counts.restarts;
+        stats.rhs_evaluations = sys.rhs_count();
+        let energy = energy_audit(sys, &self.y, &self.quads.at_ta, self.e_start);
+        let warnings = audit_warnings(self.s, &energy);
+        let result = SimResult {
+            names,
+            columns: self.rec.columns,
+            stats,
+            energy,
+            events: self.events,
+            warnings,
+        };
+        Ok((result, sys.clone(), self.y))
+    }
+}
+
+/// The energy balance from the start energies `e_start` (kinetic, stored) to the state `y`,
+/// with the quadratures `q` (dissipated, source work, absolute source work); all zero without
+/// an energy audit.
+fn energy_audit(sys: &System, y: &[f64], q: &[f64], e_start: (f64, f64)) -> EnergyAudit {
+    let (e_kin0, e_sto0) = e_start;
+    let Some([diss, work, abs]) = sys.energy_states(q) else {
+        return EnergyAudit::default();
+    };
+    let e_kin = sys.kinetic_energy(&y[..sys.n_u]);
+    let e_sto = sys.stored_energy(y);
+    let residual = e_kin + e_sto + diss - work - (e_kin0 + e_sto0);
+    let throughput = e_kin0 + e_sto0 + abs;
+    EnergyAudit {
+        kinetic_start: e_kin0,
+        kinetic_end: e_kin,
+        stored_start: e_sto0,
+        stored_end: e_sto,
+        dissipated: diss,
+        source_work: work,
+        throughput,
+        residual,
+        relative_residual: if throughput > 0.0 {
+            residual.abs() / throughput
+        } else {
+            residual.abs()
+        },
+    }
+}
+
+/// The warning of an energy audit that does not close (a NaN residual fails too).
+fn audit_warnings(s: &Settings, energy: &EnergyAudit) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let rel = energy.relative_residual;
+    if s.energy_audit && (rel.is_nan() || rel > AUDIT_TOLERANCE) {
+        warnings.push(format!(
+            "the energy audit does not close: relative residual {rel:.3e} > {AUDIT_TOLERANCE:e} \
+             (residual {:.6e} J of a throughput of {:.6e} J), so the results are doubtful; \
+             look for parameters so large that the arithmetic loses them",
+            energy.residual, energy.throughput
+        ));
+    }
+    warnings
+}
+
+/// A failure at `t` in the state `y`: it names the state that dominated the integrator's last
+/// failed test (`worst`), and its element.
+fn fail(t: f64, msg: String, sys: &System, y: &[f64], worst: Option<usize>) -> Error {
+    let owner = worst.map(|i| sys.state_owner(i));
+    let by = match &owner {
+        Some((_, state)) => format!(" (dominated by {state})"),
+        None => String::new(),
+    };
+    let e = Error::solver(t, format!("{msg}{by}; state: {}", sys.describe_state(y)));
+    match owner {
+        Some((Some(el), _)) => e.with_element(&el),
+        _ => e,
+    }
+}
+
+/// A recorded state that turned non-finite ends the run at once, naming its element.
+fn finite(rec: &mut Recorder, sys: &System) -> Result<()> {
+    match rec.bad.take() {
         None => Ok(()),
         Some((t, k, yb)) => {
             let (el, state) = sys.state_owner(k);
@@ -323,213 +637,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
                 None => e,
             })
         }
-    };
-
-    'outer: loop {
-        let t_now = integ.t();
-        if t_now >= t_end - 1e-14 * tscale {
-            break;
-        }
-        let next_ev = sys.borrow().signals.next_event(t_now);
-        let t_stop = next_ev.map_or(t_end, |e| e.min(t_end));
-        let is_time_event = next_ev.is_some_and(|e| e <= t_end);
-        // A stop time within rounding of the current time cannot be set (diffsol refuses it):
-        // the event is due now.
-        let mut immediate = t_stop - t_now <= 1e-13 * tscale;
-        if !immediate {
-            integ
-                .set_stop_time(t_stop)
-                .map_err(|e| fail(t_now, e, &sys.borrow(), &y, None))?;
-        }
-        loop {
-            finite(&mut rec, &sys.borrow())?;
-            steps += 1;
-            if steps > s.max_steps {
-                integ.state(&mut ybuf);
-                let sb = sys.borrow();
-                let worst = integ
-                    .worst_state()
-                    .or_else(|| fastest_rate(&sb, integ.t(), &ybuf, s));
-                let msg = format!("more than max_steps = {} integration steps", s.max_steps);
-                return Err(fail(integ.t(), msg, &sb, &ybuf, worst));
-            }
-            let outcome = if std::mem::take(&mut immediate) {
-                StepOutcome::Stop
-            } else {
-                integ.step().map_err(|e| {
-                    integ.state(&mut ybuf);
-                    let sb = sys.borrow();
-                    let worst = integ
-                        .worst_state()
-                        .or_else(|| fastest_rate(&sb, integ.t(), &ybuf, s));
-                    fail(
-                        integ.t(),
-                        format!("integration failed: {e}"),
-                        &sb,
-                        &ybuf,
-                        worst,
-                    )
-                })?
-            };
-            let (t_ev, state_event) = match outcome {
-                StepOutcome::Internal => {
-                    let tc = integ.t();
-                    let sb = sys.borrow();
-                    while grid(k_grid) <= tc && grid(k_grid) < t_stop - 1e-12 * tscale {
-                        let tg = grid(k_grid);
-                        integ
-                            .interpolate(tg, &mut ybuf)
-                            .map_err(|e| fail(tc, e, &sb, &y, None))?;
-                        rec.push(&sb, tg, &ybuf);
-                        k_grid += 1;
-                    }
-                    quads
-                        .advance(&sb, &*integ, tc)
-                        .map_err(|e| fail(tc, e, &sb, &y, None))?;
-                    continue;
-                }
-                StepOutcome::Root(tr, idx) => {
-                    root_owner = sys.borrow().root_owner(idx);
-                    fired = Some(idx);
-                    // the root search may land a rounding error before the segment's start
-                    (tr.max(t_restart), true)
-                }
-                StepOutcome::Stop => {
-                    fired = None;
-                    (t_stop, false)
-                }
-            };
-            {
-                let sb = sys.borrow();
-                // grid points strictly before the event
-                while grid(k_grid) < t_ev - 1e-12 * tscale {
-                    let tg = grid(k_grid);
-                    integ
-                        .interpolate(tg, &mut ybuf)
-                        .map_err(|e| fail(t_ev, e, &sb, &y, None))?;
-                    rec.push(&sb, tg, &ybuf);
-                    k_grid += 1;
-                }
-                while grid(k_grid) <= t_ev + 1e-12 * tscale {
-                    k_grid += 1; // covered by the event rows
-                }
-                quads
-                    .advance(&sb, &*integ, t_ev)
-                    .map_err(|e| fail(t_ev, e, &sb, &y, None))?;
-            }
-            if state_event {
-                integ
-                    .move_back(t_ev)
-                    .map_err(|e| fail(t_ev, e, &sys.borrow(), &y, None))?;
-            }
-            integ.state(&mut y);
-            rec.push(&sys.borrow(), t_ev, &y);
-            if !state_event && (!is_time_event || t_ev >= t_end) {
-                break 'outer;
-            }
-            // the event itself
-            if t_ev - last_event_t <= 1e-12 * tscale {
-                same_time_events += 1;
-                if same_time_events > 50 {
-                    return Err(fail(
-                        t_ev,
-                        "more than 50 events at the same instant (chattering)".into(),
-                        &sys.borrow(),
-                        &y,
-                        None,
-                    ));
-                }
-            } else {
-                same_time_events = 0;
-            }
-            last_event_t = t_ev;
-            let out = sys.borrow_mut().handle_event(t_ev, &mut y, false, fired)?;
-            quads.at_ta[0] += out.ke_loss; // dissipated
-            if state_event {
-                stats_ev.1 += 1;
-            } else {
-                stats_ev.0 += 1;
-            }
-            stats_ev.2 += out.changes.len();
-            stats_ev.3 += 1;
-            events.push(EventRecord {
-                time: t_ev,
-                kind: if state_event { "state" } else { "time" }.into(),
-                description: if state_event && out.changes.is_empty() {
-                    format!("({root_owner}: no mode change)")
-                } else {
-                    out.changes.join("; ")
-                },
-            });
-            sys.borrow().rhs(t_ev, &y, &mut dy);
-            integ
-                .restart(t_ev, &y, &dy)
-                .map_err(|e| fail(t_ev, e, &sys.borrow(), &y, None))?;
-            t_restart = t_ev;
-            rec.push(&sys.borrow(), t_ev, &y);
-            if t_ev >= t_end - 1e-14 * tscale {
-                break 'outer;
-            }
-            continue 'outer;
-        }
     }
-
-    finite(&mut rec, &sys.borrow())?;
-    let sysb = sys.borrow();
-    let mut stats = integ.stats();
-    stats.time_events = stats_ev.0;
-    stats.state_events = stats_ev.1;
-    stats.mode_changes = stats_ev.2;
-    stats.restarts = stats_ev.3;
-    stats.rhs_evaluations = sysb.rhs_count();
-    let energy = match sysb.energy_states(&quads.at_ta) {
-        Some([diss, work, abs]) => {
-            let e_kin = sysb.kinetic_energy(&y[..sysb.n_u]);
-            let e_sto = sysb.stored_energy(&y);
-            let residual = e_kin + e_sto + diss - work - (e_kin0 + e_sto0);
-            let throughput = e_kin0 + e_sto0 + abs;
-            EnergyAudit {
-                kinetic_start: e_kin0,
-                kinetic_end: e_kin,
-                stored_start: e_sto0,
-                stored_end: e_sto,
-                dissipated: diss,
-                source_work: work,
-                throughput,
-                residual,
-                relative_residual: if throughput > 0.0 {
-                    residual.abs() / throughput
-                } else {
-                    residual.abs()
-                },
-            }
-        }
-        None => EnergyAudit::default(),
-    };
-    let end = sysb.clone();
-    let mut warnings = Vec::new();
-    let rel = energy.relative_residual;
-    // a NaN residual fails too
-    if s.energy_audit && (rel.is_nan() || rel > AUDIT_TOLERANCE) {
-        warnings.push(format!(
-            "the energy audit does not close: relative residual {rel:.3e} > {AUDIT_TOLERANCE:e} \
-             (residual {:.6e} J of a throughput of {:.6e} J), so the results are doubtful; \
-             look for parameters so large that the arithmetic loses them",
-            energy.residual, energy.throughput
-        ));
-    }
-    Ok((
-        SimResult {
-            names,
-            columns: rec.columns,
-            stats,
-            energy,
-            events,
-            warnings,
-        },
-        end,
-        y,
-    ))
 }
 
 /// The state whose rate is not finite, else the one that changes fastest against its

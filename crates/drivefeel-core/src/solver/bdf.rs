@@ -1,5 +1,6 @@
 //! Variable-order, variable-step BDF (orders 1 to 5, in the NDF form of Klopfenstein and
-//! Shampine) behind the project's [`Integrator`] trait: the default method for stiff models.
+//! Shampine) behind the project's [`Integrator`](super::integrator::Integrator) trait: the
+//! default method for stiff models.
 //!
 //! Method: Shampine and Reichelt, "The MATLAB ODE Suite", SIAM J. Sci. Comput. 18 (1997),
 //! section 2 (quasi-constant step size NDFs in backward-difference form), as implemented in
@@ -30,16 +31,9 @@
 //! interpolating polynomial of the last step. No allocation per step (only at restarts and new
 //! Jacobians: the partition and its coupling lists).
 
-use super::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
+use super::integrator::{Equations, Stepper, Track};
 use super::newton_matrix::NewtonMatrix;
 use super::roots::RootFinder;
-use crate::result::SolverStats;
-
-type Rhs<'a> = Box<StateFn<'a>>;
-/// The Jacobian `df/dy` at `(t, y)`, row-major `n x n`.
-pub type JacFn<'a> = Box<StateFn<'a>>;
-/// The structural pattern of the Jacobian of the current mode (row-major `n x n`).
-pub type PatternFn<'a> = Box<dyn Fn(&mut [bool]) + 'a>;
 
 const MAX_ORDER: usize = 5;
 const NEWTON_MAXITER: usize = 4;
@@ -65,10 +59,9 @@ const ETA_NEW_JAC: f64 = 42.29; // 20^1.25
 const ETA_NEW_STEP: f64 = 316.23; // 100^1.25
 
 pub struct Bdf<'a> {
-    rhs: Rhs<'a>,
-    jac: JacFn<'a>,
-    roots: Rhs<'a>,
-    pattern: PatternFn<'a>,
+    eq: &'a dyn Equations,
+    /// Time, state, stop time, root search, counters; the last step is `[t_old, t]`.
+    track: Track,
     rtol: f64,
     atol: f64,
     /// Convergence-rate estimate `eta = r / (1 - r)` of the Newton iteration, carried across
@@ -78,9 +71,6 @@ pub struct Bdf<'a> {
     gamma: [f64; MAX_ORDER + 1],
     alpha: [f64; MAX_ORDER + 1],
     error_const: [f64; MAX_ORDER + 2],
-    t: f64,
-    t_old: f64,
-    y: Vec<f64>,
     /// Backward differences `D_0..D_{MAX_ORDER+2}` of the interpolating polynomial.
     d: Vec<Vec<f64>>,
     dtmp: Vec<Vec<f64>>,
@@ -92,7 +82,6 @@ pub struct Bdf<'a> {
     jac_valid: bool,
     newton: NewtonMatrix,
     lu_valid: bool,
-    t_stop: Option<f64>,
     ypred: Vec<f64>,
     psi: Vec<f64>,
     corr: Vec<f64>,
@@ -101,8 +90,6 @@ pub struct Bdf<'a> {
     dy: Vec<f64>,
     /// `1 / (atol + rtol |y|)`: the error weights.
     wt: Vec<f64>,
-    rf: RootFinder,
-    stats: SolverStats,
     /// The state with the largest weighted error at the last failed error test or Newton
     /// iteration: what a failure is reported against.
     worst: Option<usize>,
@@ -138,13 +125,9 @@ fn compute_r(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1]
 }
 
 impl<'a> Bdf<'a> {
-    #[allow(clippy::too_many_arguments)]
+    /// The BDF on `eq` from `(t0, y0)`, where `f(t0, y0) = dy0`; `span` is the run's length.
     pub fn new(
-        rhs: Rhs<'a>,
-        jac: JacFn<'a>,
-        roots: Rhs<'a>,
-        pattern: PatternFn<'a>,
-        n_roots: usize,
+        eq: &'a dyn Equations,
         t0: f64,
         y0: &[f64],
         dy0: &[f64],
@@ -165,20 +148,18 @@ impl<'a> Bdf<'a> {
             error_const[k] = KAPPA[k] * gamma[k] + 1.0 / (k + 1) as f64;
         }
         error_const[MAX_ORDER + 1] = 1.0 / (MAX_ORDER + 2) as f64;
+        // the BDF's steps are accuracy-bound and short: the root functions are compared at the
+        // step ends (as diffsol and CVODE do)
+        let rf = RootFinder::new(eq.n_roots(), n, 1);
         let mut b = Bdf {
-            rhs,
-            jac,
-            roots,
-            pattern,
+            eq,
+            track: Track::new(t0, y0, rf),
             rtol,
             atol,
             eta: ETA_NEW_JAC,
             gamma,
             alpha,
             error_const,
-            t: t0,
-            t_old: t0,
-            y: y0.to_vec(),
             d: (0..MAX_ORDER + 3).map(|_| z()).collect(),
             dtmp: (0..MAX_ORDER + 1).map(|_| z()).collect(),
             order: 1,
@@ -189,7 +170,6 @@ impl<'a> Bdf<'a> {
             jac_valid: false,
             newton: NewtonMatrix::new(n),
             lu_valid: false,
-            t_stop: None,
             ypred: z(),
             psi: z(),
             corr: z(),
@@ -197,42 +177,17 @@ impl<'a> Bdf<'a> {
             f: z(),
             dy: z(),
             wt: z(),
-            // the BDF's steps are accuracy-bound and short: the root functions are compared at the
-            // step ends (as diffsol and CVODE do)
-            rf: RootFinder::new(n_roots, n, 1),
-            stats: SolverStats::default(),
             worst: None,
         };
         b.fresh_start(dy0);
         b
     }
 
-    /// Order 1 from `(t, y)` with `f(t, y) = dy0`: initial step (Hairer, Norsett and Wanner I,
-    /// II.4), a new Jacobian and a new analysis of its pattern (the mode may have changed).
-    fn fresh_start(&mut self, dy0: &[f64]) {
-        self.worst = None;
-        let h = self.initial_step(dy0);
-        self.h_abs = h;
-        self.order = 1;
-        self.n_equal_steps = 0;
-        self.d.iter_mut().for_each(|v| v.fill(0.0));
-        self.d[0].copy_from_slice(&self.y);
-        for (d1, f) in self.d[1].iter_mut().zip(dy0) {
-            *d1 = h * f;
-        }
-        self.jac_valid = false;
-        self.lu_valid = false;
-        self.eta = ETA_NEW_JAC;
-        self.newton.set_pattern(|p| (self.pattern)(p));
-        self.t_old = self.t;
-        self.rf.start(&*self.roots, self.t, &self.y);
-    }
-
     fn initial_step(&mut self, f0: &[f64]) -> f64 {
-        for (s, y) in self.wt.iter_mut().zip(&self.y) {
+        for (s, y) in self.wt.iter_mut().zip(&self.track.y) {
             *s = 1.0 / (self.atol + self.rtol * y.abs());
         }
-        let d0 = norm(&self.y, &self.wt);
+        let d0 = norm(&self.track.y, &self.wt);
         let d1 = norm(f0, &self.wt);
         let h0 = if d0 < 1e-5 || d1 < 1e-5 {
             1e-6
@@ -240,10 +195,10 @@ impl<'a> Bdf<'a> {
             0.01 * d0 / d1
         }
         .min(self.h_max);
-        for ((p, y), f) in self.ynew.iter_mut().zip(&self.y).zip(f0) {
+        for ((p, y), f) in self.ynew.iter_mut().zip(&self.track.y).zip(f0) {
             *p = y + h0 * f;
         }
-        (self.rhs)(self.t + h0, &self.ynew, &mut self.f);
+        self.eq.rhs(self.track.t + h0, &self.ynew, &mut self.f);
         for (d, (a, b)) in self.dy.iter_mut().zip(self.f.iter().zip(f0)) {
             *d = a - b;
         }
@@ -287,7 +242,7 @@ impl<'a> Bdf<'a> {
     /// The iteration matrix `I - c J`, factored.
     fn factor(&mut self, c: f64) -> bool {
         self.lu_valid = self.newton.factor(c).is_ok();
-        self.stats.factorizations += 1;
+        self.track.stats.factorizations += 1;
         self.lu_valid
     }
 
@@ -304,7 +259,7 @@ impl<'a> Bdf<'a> {
         self.eta = self.eta.max(1e4 * f64::EPSILON).powf(0.8);
         let mut old_norm: Option<f64> = None;
         for k in 0..NEWTON_MAXITER {
-            (self.rhs)(t_new, &self.ynew, &mut self.f);
+            self.eq.rhs(t_new, &self.ynew, &mut self.f);
             if !self.f.iter().all(|x| x.is_finite()) {
                 return (false, k + 1);
             }
@@ -341,94 +296,57 @@ impl<'a> Bdf<'a> {
         (false, NEWTON_MAXITER)
     }
 
-    /// One accepted step (scipy's `_step_impl`): returns whether the stop time was reached.
-    fn advance(&mut self) -> Result<bool, String> {
-        let min_step = 10.0 * (next_up(self.t) - self.t);
-        if self.h_abs > self.h_max {
-            let f = self.h_max / self.h_abs;
-            self.change_d(f);
-            self.h_abs = self.h_max;
-        }
-        let mut current_jac = false;
-        if !self.jac_valid {
-            let y = std::mem::take(&mut self.y);
-            self.compute_jac(self.t, &y);
-            self.y = y;
-            current_jac = true;
-        }
-        loop {
-            if self.h_abs < min_step || !self.h_abs.is_finite() {
-                return Err(format!(
-                    "step size {:e} too small at t = {}",
-                    self.h_abs, self.t
-                ));
-            }
-            let mut t_new = self.t + self.h_abs;
-            let mut hits_stop = false;
-            if let Some(ts) = self.t_stop {
-                // a step that would end within 0.1 % of it is stretched to the stop time
-                if t_new > ts - 1e-3 * self.h_abs {
-                    let f = (ts - self.t) / self.h_abs;
-                    self.change_d(f);
-                    self.h_abs = ts - self.t;
-                    t_new = ts;
-                    hits_stop = true;
-                }
-            }
-            let k = self.order;
-            self.predict(k);
-            let c = self.h_abs / self.alpha[k];
-            let (converged, iters) = loop {
-                if !self.lu_valid && !self.factor(c) {
-                    if current_jac {
-                        break (false, 0);
-                    }
-                    // singular with a stale Jacobian: try a fresh one before a smaller step
-                    let yp = std::mem::take(&mut self.ypred);
-                    self.compute_jac(t_new, &yp);
-                    self.ypred = yp;
-                    current_jac = true;
-                    continue;
-                }
-                let (ok, it) = self.newton_solve(t_new, c);
-                self.stats.newton_iterations += it;
-                if ok || current_jac {
-                    break (ok, it);
-                }
-                let yp = std::mem::take(&mut self.ypred);
-                self.compute_jac(t_new, &yp);
-                self.ypred = yp;
-                current_jac = true;
-            };
-            if !converged {
-                self.stats.newton_failures += 1;
-                self.h_abs *= 0.5;
-                self.change_d(0.5);
-                continue;
-            }
-            let safety =
-                0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iters) as f64;
-            for (s, y) in self.wt.iter_mut().zip(&self.ynew) {
-                *s = 1.0 / (self.atol + self.rtol * y.abs());
-            }
-            let err = self.error_const[k] * norm(&self.corr, &self.wt);
-            if err > 1.0 {
-                self.stats.error_test_failures += 1;
-                self.worst = dominant(&self.corr, &self.wt);
-                let f = MIN_FACTOR.max(safety * err.powf(-1.0 / (k as f64 + 1.0)));
-                self.h_abs *= f;
+    /// The step, shortened or stretched to end at the stop time when it would end within
+    /// 0.1 % of it or beyond: its end, and whether that is the stop time.
+    fn fit_to_stop(&mut self) -> (f64, bool) {
+        let t = self.track.t;
+        let t_new = t + self.h_abs;
+        if let Some(ts) = self.track.t_stop {
+            if t_new > ts - 1e-3 * self.h_abs {
+                let f = (ts - t) / self.h_abs;
                 self.change_d(f);
+                self.h_abs = ts - t;
+                return (ts, true);
+            }
+        }
+        (t_new, false)
+    }
+
+    /// The corrector at `t_new` with `c = h / alpha_k`, with a fresh Jacobian (marked in
+    /// `current_jac`) where the iteration matrix is singular or the Newton iteration fails with
+    /// a stale one: (converged, iterations).
+    fn correct(&mut self, t_new: f64, c: f64, current_jac: &mut bool) -> (bool, usize) {
+        loop {
+            if !self.lu_valid && !self.factor(c) {
+                if *current_jac {
+                    return (false, 0);
+                }
+                // singular with a stale Jacobian: try a fresh one before a smaller step
+                self.fresh_jac_at_prediction(t_new);
+                *current_jac = true;
                 continue;
             }
-            self.accept(t_new, err, safety);
-            return Ok(hits_stop);
+            let (ok, it) = self.newton_solve(t_new, c);
+            self.track.stats.newton_iterations += it;
+            if ok || *current_jac {
+                return (ok, it);
+            }
+            self.fresh_jac_at_prediction(t_new);
+            *current_jac = true;
         }
     }
 
+    /// A new Jacobian at the predictor `(t_new, y_p)`.
+    fn fresh_jac_at_prediction(&mut self, t_new: f64) {
+        let yp = std::mem::take(&mut self.ypred);
+        self.compute_jac(t_new, &yp);
+        self.ypred = yp;
+    }
+
     fn compute_jac(&mut self, t: f64, y: &[f64]) {
-        (self.jac)(t, y, &mut self.jm);
+        self.eq.jacobian(t, y, &mut self.jm);
         self.newton.set_jacobian(&self.jm);
-        self.stats.jacobian_evaluations += 1;
+        self.track.stats.jacobian_evaluations += 1;
         self.jac_valid = true;
         self.lu_valid = false;
         self.eta = ETA_NEW_JAC;
@@ -457,11 +375,11 @@ impl<'a> Bdf<'a> {
     /// Update the differences with the accepted step and choose the next order and step.
     fn accept(&mut self, t_new: f64, err: f64, safety: f64) {
         let k = self.order;
-        self.stats.steps += 1;
+        self.track.stats.steps += 1;
         self.n_equal_steps += 1;
-        self.t_old = self.t;
-        self.t = t_new;
-        self.y.copy_from_slice(&self.ynew);
+        self.track.t_old = self.track.t;
+        self.track.t = t_new;
+        self.track.y.copy_from_slice(&self.ynew);
         // D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with corr = D^{k+1} y_n
         let (lo, hi) = self.d.split_at_mut(k + 2);
         for ((d2, d1), corr) in hi[0].iter_mut().zip(lo[k + 1].iter_mut()).zip(&self.corr) {
@@ -516,10 +434,6 @@ impl<'a> Bdf<'a> {
         self.h_abs *= factor;
         self.change_d(factor);
     }
-
-    fn dense(&self, t: f64, out: &mut [f64]) {
-        dense_output(&self.d, self.order, self.t, self.h_abs, t, out);
-    }
 }
 
 /// The interpolating polynomial of the last step at `t` (SciPy's `BdfDenseOutput`):
@@ -542,95 +456,137 @@ fn next_up(x: f64) -> f64 {
     f64::from_bits(if x >= 0.0 { b + 1 } else { b - 1 })
 }
 
-impl Integrator for Bdf<'_> {
-    fn t(&self) -> f64 {
-        self.t
+impl Stepper for Bdf<'_> {
+    fn track(&self) -> &Track {
+        &self.track
     }
-    fn worst_state(&self) -> Option<usize> {
-        self.worst
+    fn track_mut(&mut self) -> &mut Track {
+        &mut self.track
     }
-    fn state(&self, y: &mut [f64]) {
-        y.copy_from_slice(&self.y);
+    fn equations(&self) -> &dyn Equations {
+        self.eq
     }
-    fn step(&mut self) -> Result<StepOutcome, String> {
-        if self.t_stop.is_some_and(|ts| ts <= self.t) {
-            return Ok(StepOutcome::Stop);
-        }
+
+    /// One accepted step (scipy's `_step_impl`): returns whether the stop time was reached.
+    fn advance(&mut self) -> Result<bool, String> {
         self.worst = None; // only this step's failed attempts count
-        let hits_stop = self.advance()?;
-        let (d, k, tn, h) = (&self.d, self.order, self.t, self.h_abs);
-        let interp = |t: f64, y: &mut [f64]| dense_output(d, k, tn, h, t, y);
-        if let Some((tr, i)) =
-            self.rf
-                .after_step(&*self.roots, &interp, self.t_old, self.t, &self.y)
-        {
-            return Ok(StepOutcome::Root(tr, i));
+        let min_step = 10.0 * (next_up(self.track.t) - self.track.t);
+        if self.h_abs > self.h_max {
+            let f = self.h_max / self.h_abs;
+            self.change_d(f);
+            self.h_abs = self.h_max;
         }
-        Ok(if hits_stop {
-            StepOutcome::Stop
-        } else {
-            StepOutcome::Internal
-        })
-    }
-    fn set_stop_time(&mut self, t: f64) -> Result<(), String> {
-        self.t_stop = Some(checked_stop(t, self.t)?);
-        Ok(())
-    }
-    fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String> {
-        check_in_step(t, self.t_old, self.t)?;
-        if self.t == self.t_old {
-            y.copy_from_slice(&self.y);
-        } else {
-            self.dense(t, y);
+        let mut current_jac = false;
+        if !self.jac_valid {
+            let y = std::mem::take(&mut self.track.y);
+            self.compute_jac(self.track.t, &y);
+            self.track.y = y;
+            current_jac = true;
         }
-        Ok(())
+        loop {
+            if self.h_abs < min_step || !self.h_abs.is_finite() {
+                return Err(format!(
+                    "step size {:e} too small at t = {}",
+                    self.h_abs, self.track.t
+                ));
+            }
+            let (t_new, hits_stop) = self.fit_to_stop();
+            let k = self.order;
+            self.predict(k);
+            let c = self.h_abs / self.alpha[k];
+            let (converged, iters) = self.correct(t_new, c, &mut current_jac);
+            if !converged {
+                self.track.stats.newton_failures += 1;
+                self.h_abs *= 0.5;
+                self.change_d(0.5);
+                continue;
+            }
+            let safety =
+                0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iters) as f64;
+            for (s, y) in self.wt.iter_mut().zip(&self.ynew) {
+                *s = 1.0 / (self.atol + self.rtol * y.abs());
+            }
+            let err = self.error_const[k] * norm(&self.corr, &self.wt);
+            if err > 1.0 {
+                self.track.stats.error_test_failures += 1;
+                self.worst = dominant(&self.corr, &self.wt);
+                let f = MIN_FACTOR.max(safety * err.powf(-1.0 / (k as f64 + 1.0)));
+                self.h_abs *= f;
+                self.change_d(f);
+                continue;
+            }
+            self.accept(t_new, err, safety);
+            return Ok(hits_stop);
+        }
     }
-    fn move_back(&mut self, t: f64) -> Result<(), String> {
-        let mut y = std::mem::take(&mut self.ynew);
-        self.interpolate(t, &mut y)?;
-        self.y.copy_from_slice(&y);
-        self.ynew = y;
-        self.t = t;
-        // the differences are centred on the old step end: until the restart that follows
-        // an event, the state is the only valid interpolant
-        self.t_old = t;
-        Ok(())
+
+    fn last_step(&self) -> (f64, f64) {
+        (self.track.t_old, self.track.t)
     }
-    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String> {
-        self.t = t;
-        self.y.copy_from_slice(y);
-        self.t_stop = None;
-        self.fresh_start(dy);
-        Ok(())
+
+    fn dense(&self, t: f64, y: &mut [f64]) {
+        let tr = &self.track;
+        if tr.t == tr.t_old {
+            y.copy_from_slice(&tr.y);
+        } else {
+            dense_output(&self.d, self.order, tr.t, self.h_abs, t, y);
+        }
     }
-    fn stats(&self) -> SolverStats {
-        self.stats.clone()
+
+    /// Order 1 from `(t, y)` with `f(t, y) = dy0`: initial step (Hairer, Norsett and Wanner I,
+    /// II.4), a new Jacobian and a new analysis of its pattern (the mode may have changed).
+    fn fresh_start(&mut self, dy0: &[f64]) {
+        self.worst = None;
+        let h = self.initial_step(dy0);
+        self.h_abs = h;
+        self.order = 1;
+        self.n_equal_steps = 0;
+        self.d.iter_mut().for_each(|v| v.fill(0.0));
+        self.d[0].copy_from_slice(&self.track.y);
+        for (d1, f) in self.d[1].iter_mut().zip(dy0) {
+            *d1 = h * f;
+        }
+        self.jac_valid = false;
+        self.lu_valid = false;
+        self.eta = ETA_NEW_JAC;
+        let eq = self.eq;
+        self.newton.set_pattern(|p| eq.jacobian_pattern(p));
+        self.track.t_old = self.track.t;
+        self.track.start_roots(eq);
+    }
+
+    /// The differences are centred on the old step end: until the restart that follows an
+    /// event, the state is the only valid interpolant.
+    fn moved_back(&mut self) {
+        self.track.t_old = self.track.t;
+    }
+
+    fn worst(&self) -> Option<usize> {
+        self.worst
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solver::integrator::{FnEquations, Integrator, StepOutcome};
 
     type F = fn(f64, &[f64], &mut [f64]);
 
-    fn solver<'a>(f: F, jac: F, y0: &[f64], rtol: f64, atol: f64, span: f64) -> Bdf<'a> {
-        let n = y0.len();
-        let mut dy0 = vec![0.0; n];
-        f(0.0, y0, &mut dy0);
-        Bdf::new(
-            Box::new(f),
-            Box::new(jac),
-            Box::new(|_, _, _| {}),
-            Box::new(|p: &mut [bool]| p.fill(true)),
-            0,
-            0.0,
-            y0,
-            &dy0,
-            rtol,
-            atol,
-            span,
-        )
+    /// `y' = f(t, y)` with the Jacobian `jac` and no root functions.
+    fn equations(f: F, jac: F) -> FnEquations {
+        FnEquations {
+            f,
+            jac,
+            g: |_, _, _| {},
+            n_roots: 0,
+        }
+    }
+
+    fn solver<'a>(eq: &'a FnEquations, y0: &[f64], rtol: f64, atol: f64, span: f64) -> Bdf<'a> {
+        let mut dy0 = vec![0.0; y0.len()];
+        eq.rhs(0.0, y0, &mut dy0);
+        Bdf::new(eq, 0.0, y0, &dy0, rtol, atol, span)
     }
 
     fn run_to(b: &mut Bdf, t_end: f64) {
@@ -642,7 +598,8 @@ mod tests {
     fn exponential_decay_to_tolerance() {
         let f: F = |_, y, d| d[0] = -y[0];
         let j: F = |_, _, m| m[0] = -1.0;
-        let mut b = solver(f, j, &[1.0], 1e-8, 1e-12, 10.0);
+        let eq = equations(f, j);
+        let mut b = solver(&eq, &[1.0], 1e-8, 1e-12, 10.0);
         run_to(&mut b, 10.0);
         let mut y = [0.0];
         b.state(&mut y);
@@ -665,7 +622,8 @@ mod tests {
             d[1] = -y[0];
         };
         let j: F = |_, _, m| m.copy_from_slice(&[0.0, 1.0, -1.0, 0.0]);
-        let mut b = solver(f, j, &[1.0, 0.0], 1e-8, 1e-10, 10.0);
+        let eq = equations(f, j);
+        let mut b = solver(&eq, &[1.0, 0.0], 1e-8, 1e-10, 10.0);
         b.set_stop_time(10.0).unwrap();
         let (mut worst, mut steps, mut y) = (0.0f64, 0, [0.0; 2]);
         loop {
@@ -711,7 +669,8 @@ mod tests {
                 0.0,
             ]);
         };
-        let mut b = solver(f, j, &[1.0, 0.0, 0.0], 1e-6, 1e-10, 40.0);
+        let eq = equations(f, j);
+        let mut b = solver(&eq, &[1.0, 0.0, 0.0], 1e-6, 1e-10, 40.0);
         run_to(&mut b, 40.0);
         let mut y = [0.0; 3];
         b.state(&mut y);
@@ -734,21 +693,13 @@ mod tests {
         // y' = 1: root of y - 0.37 at t = 0.37, found on the interpolant
         let f: F = |_, _, d| d[0] = 1.0;
         let j: F = |_, _, m| m[0] = 0.0;
-        let mut dy0 = [0.0];
-        f(0.0, &[0.0], &mut dy0);
-        let mut b = Bdf::new(
-            Box::new(f),
-            Box::new(j),
-            Box::new(|_, y: &[f64], r: &mut [f64]| r[0] = y[0] - 0.37),
-            Box::new(|p: &mut [bool]| p.fill(true)),
-            1,
-            0.0,
-            &[0.0],
-            &dy0,
-            1e-8,
-            1e-10,
-            1.0,
-        );
+        let eq = FnEquations {
+            f,
+            jac: j,
+            g: |_, y, r| r[0] = y[0] - 0.37,
+            n_roots: 1,
+        };
+        let mut b = solver(&eq, &[0.0], 1e-8, 1e-10, 1.0);
         b.set_stop_time(1.0).unwrap();
         loop {
             match b.step().unwrap() {

@@ -3,11 +3,11 @@
 //! changes every minor release, so nothing else in the crate touches diffsol; this module is
 //! compiled only with the cargo feature `diffsol` (off by default).
 
-use super::integrator::{Integrator, StepOutcome};
+use super::integrator::{Equations, Integrator, StepOutcome};
 use crate::result::SolverStats;
 use diffsol::{
-    NalgebraContext, NalgebraLU, NalgebraMat, NalgebraVec, OdeEquationsImplicit, OdeSolverMethod,
-    OdeSolverProblem, OdeSolverState, OdeSolverStopReason, Vector,
+    NalgebraContext, NalgebraLU, NalgebraMat, NalgebraVec, OdeBuilder, OdeEquationsImplicit,
+    OdeSolverMethod, OdeSolverProblem, OdeSolverState, OdeSolverStopReason, Vector,
 };
 
 /// The equations diffsol builds from our closures, on nalgebra dense vectors and matrices.
@@ -24,6 +24,47 @@ impl<E> DenseEqn for E where
         C = NalgebraContext,
     >
 {
+}
+
+/// diffsol's problem on `eq` from `(t0, y0)`: its right-hand side, Jacobian-vector product and
+/// root functions are closures over `eq` (diffsol's API), at most `max_steps` steps.
+pub fn problem<'a>(
+    eq: &'a dyn Equations,
+    t0: f64,
+    y0: &[f64],
+    rtol: f64,
+    atol: f64,
+    max_steps: usize,
+) -> Result<OdeSolverProblem<impl DenseEqn + 'a>, String> {
+    let y_init = y0.to_vec();
+    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
+        .t0(t0)
+        .rtol(rtol)
+        .atol(vec![atol; y0.len()])
+        .rhs_implicit(
+            move |x: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| eq.rhs(t, x, dy),
+            move |x: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| {
+                eq.jac_mul(t, x, v, out)
+            },
+        )
+        .init(
+            move |_p: &[f64], _t: f64, y: &mut [f64]| y.copy_from_slice(&y_init),
+            y0.len(),
+        )
+        .root(
+            move |x: &[f64], _p: &[f64], t: f64, r: &mut [f64]| eq.roots(t, x, r),
+            eq.n_roots(),
+        )
+        .build()
+        .map_err(|e| e.to_string())?;
+    problem.ode_options.max_number_timesteps = max_steps;
+    // Within a mode the rhs is nearly linear in the state, so its Jacobian hardly changes:
+    // refresh it every 200 steps or when the step size doubles (diffsol's defaults, 50 steps and
+    // 20 %, re-evaluate it about 3x as often for nothing). A mode change builds a fresh solver,
+    // with a fresh Jacobian, anyway. The Newton matrix still follows every step-size change.
+    problem.ode_options.update_rhs_jacobian_after_steps = 200;
+    problem.ode_options.threshold_to_update_rhs_jacobian = 1.0;
+    Ok(problem)
 }
 
 /// diffsol's BDF (nalgebra dense LU) behind the project trait. A restart after an event builds

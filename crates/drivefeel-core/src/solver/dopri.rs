@@ -1,6 +1,7 @@
-//! Dormand-Prince 5(4) explicit Runge-Kutta integrator behind the project's [`Integrator`]
-//! trait, for non-stiff models (friction networks without stiff springs: the MSL clutch
-//! cases). `method = "dopri5"` in `[simulation]`; the default is the project's BDF (`bdf.rs`).
+//! Dormand-Prince 5(4) explicit Runge-Kutta integrator behind the project's
+//! [`Integrator`](super::integrator::Integrator) trait, for non-stiff models (friction
+//! networks without stiff springs: the MSL clutch cases). `method = "dopri5"` in
+//! `[simulation]`; the default is the project's BDF (`bdf.rs`, `method = "bdf"`).
 //!
 //! Method: Dormand and Prince (1980), the coefficients and the continuous extension of order 4
 //! of Hairer, Norsett and Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., section
@@ -13,19 +14,16 @@
 //! continuous extension (`roots.rs`), and the earliest is reported.
 //!
 //! Not for stiff systems: the step size is then bounded by stability, not accuracy (the
-//! integrator still works, with many steps). The RHS is called through boxed closures; the
-//! stages live in preallocated vectors (no allocation per step).
+//! integrator still works, with many steps). The stages live in preallocated vectors (no
+//! allocation per step).
 
-use super::integrator::{check_in_step, checked_stop, Integrator, StateFn, StepOutcome};
+use super::integrator::{Equations, Stepper, Track};
 use super::roots::RootFinder;
-use crate::result::SolverStats;
 
-type Rhs<'a> = Box<StateFn<'a>>;
-
-// Butcher tableau of DOPRI5 (Hairer, Norsett and Wanner, Table II.5.2).
 /// The largest step is the run's span divided by this.
 const MAX_STEP_DIVISOR: f64 = 100.0;
 
+// Butcher tableau of DOPRI5 (Hairer, Norsett and Wanner, Table II.5.2).
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [
     [0.0; 6],
@@ -79,24 +77,19 @@ const D: [f64; 7] = [
 ];
 
 pub struct Dopri5<'a> {
-    rhs: Rhs<'a>,
-    roots: Rhs<'a>,
+    eq: &'a dyn Equations,
+    /// Time, state, stop time, root search, counters; the last step starts at `t_old`.
+    track: Track,
     rtol: f64,
     atol: f64,
-    t: f64,
-    y: Vec<f64>,
     /// k[0] = f(t, y) (first same as last), k[1..7] the stages of the last step.
     k: [Vec<f64>; 7],
     ytmp: Vec<f64>,
     ynew: Vec<f64>,
     /// The continuous extension of the last accepted step, on [t_old, t_old + h_old].
     cont: [Vec<f64>; 5],
-    t_old: f64,
     h_old: f64,
     h: f64,
-    t_stop: Option<f64>,
-    rf: RootFinder,
-    stats: SolverStats,
     /// Largest step: a hundredth of the run's span. Where nothing moves (everything stuck) the
     /// error estimate is zero and the step would grow without bound, and root functions
     /// driven by time signals could cross and recross within one step.
@@ -104,11 +97,9 @@ pub struct Dopri5<'a> {
 }
 
 impl<'a> Dopri5<'a> {
-    #[allow(clippy::too_many_arguments)]
+    /// Dormand-Prince on `eq` from `(t0, y0)`; `span` is the run's length.
     pub fn new(
-        rhs: Rhs<'a>,
-        roots: Rhs<'a>,
-        n_roots: usize,
+        eq: &'a dyn Equations,
         t0: f64,
         y0: &[f64],
         rtol: f64,
@@ -117,27 +108,22 @@ impl<'a> Dopri5<'a> {
     ) -> Self {
         let n = y0.len();
         let z = || vec![0.0; n];
+        let rf = RootFinder::new(eq.n_roots(), n, 4);
         let mut s = Dopri5 {
-            rhs,
-            roots,
+            eq,
+            track: Track::new(t0, y0, rf),
             rtol,
             atol,
-            t: t0,
-            y: y0.to_vec(),
             k: [z(), z(), z(), z(), z(), z(), z()],
             ytmp: z(),
             ynew: z(),
             cont: [z(), z(), z(), z(), z()],
-            t_old: t0,
             h_old: 0.0,
             h: 0.0,
-            t_stop: None,
-            rf: RootFinder::new(n_roots, n, 4),
-            stats: SolverStats::default(),
             h_max: (span.abs() / MAX_STEP_DIVISOR).max(1e-12),
         };
-        (s.rhs)(t0, &s.y, &mut s.k[0]);
-        s.fresh_start();
+        eq.rhs(t0, &s.track.y, &mut s.k[0]);
+        s.start();
         s
     }
 
@@ -147,12 +133,12 @@ impl<'a> Dopri5<'a> {
 
     /// Initial step (Hairer, Norsett and Wanner, II.4, "starting step size"), with `k[0]`
     /// holding f(t, y); resets the root values at the new start and the interpolant.
-    fn fresh_start(&mut self) {
-        let n = self.y.len().max(1) as f64;
+    fn start(&mut self) {
+        let n = self.track.y.len().max(1) as f64;
         let (mut d0, mut d1) = (0.0, 0.0);
-        for i in 0..self.y.len() {
-            let w = self.weight(self.y[i], self.y[i]);
-            d0 += (self.y[i] / w).powi(2);
+        for i in 0..self.track.y.len() {
+            let w = self.weight(self.track.y[i], self.track.y[i]);
+            d0 += (self.track.y[i] / w).powi(2);
             d1 += (self.k[0][i] / w).powi(2);
         }
         let (d0, d1) = ((d0 / n).sqrt(), (d1 / n).sqrt());
@@ -163,14 +149,14 @@ impl<'a> Dopri5<'a> {
         };
         let h0 = h0.min(self.h_max);
         // one explicit Euler step to estimate the second derivative
-        for i in 0..self.y.len() {
-            self.ytmp[i] = self.y[i] + h0 * self.k[0][i];
+        for i in 0..self.track.y.len() {
+            self.ytmp[i] = self.track.y[i] + h0 * self.k[0][i];
         }
-        (self.rhs)(self.t + h0, &self.ytmp, &mut self.k[1]);
-        self.stats.rhs_evaluations += 1;
+        self.eq.rhs(self.track.t + h0, &self.ytmp, &mut self.k[1]);
+        self.track.stats.rhs_evaluations += 1;
         let mut d2 = 0.0;
-        for i in 0..self.y.len() {
-            let w = self.weight(self.y[i], self.y[i]);
+        for i in 0..self.track.y.len() {
+            let w = self.weight(self.track.y[i], self.track.y[i]);
             d2 += ((self.k[1][i] - self.k[0][i]) / w).powi(2);
         }
         let d2 = (d2 / n).sqrt() / h0;
@@ -180,41 +166,42 @@ impl<'a> Dopri5<'a> {
             (0.01 / d1.max(d2)).powf(0.2)
         };
         self.h = (100.0 * h0).min(h1).min(self.h_max);
-        self.rf.start(&*self.roots, self.t, &self.y);
-        self.t_old = self.t;
+        self.track.start_roots(self.eq);
+        self.track.t_old = self.track.t;
         self.h_old = 0.0;
         for c in self.cont.iter_mut() {
             c.fill(0.0);
         }
-        self.cont[0].copy_from_slice(&self.y);
+        self.cont[0].copy_from_slice(&self.track.y);
     }
 
     /// One trial step of size h from (t, y): stages into k, the new state into ynew; returns
     /// the weighted error norm.
     fn trial(&mut self, h: f64) -> f64 {
-        let n = self.y.len();
+        let n = self.track.y.len();
         for s in 1..7 {
             for i in 0..n {
                 let mut acc = 0.0;
                 for (j, a) in A[s].iter().enumerate().take(s) {
                     acc += a * self.k[j][i];
                 }
-                self.ytmp[i] = self.y[i] + h * acc;
+                self.ytmp[i] = self.track.y[i] + h * acc;
             }
             let (_, tail) = self.k.split_at_mut(s);
-            (self.rhs)(self.t + C[s] * h, &self.ytmp, &mut tail[0]);
+            self.eq
+                .rhs(self.track.t + C[s] * h, &self.ytmp, &mut tail[0]);
             if s == 6 {
                 self.ynew.copy_from_slice(&self.ytmp);
             }
         }
-        self.stats.rhs_evaluations += 6;
+        self.track.stats.rhs_evaluations += 6;
         let mut err = 0.0;
         for i in 0..n {
             let mut e = 0.0;
             for (j, ej) in E.iter().enumerate() {
                 e += ej * self.k[j][i];
             }
-            let w = self.weight(self.y[i], self.ynew[i]);
+            let w = self.weight(self.track.y[i], self.ynew[i]);
             err += (h * e / w).powi(2);
         }
         (err / n.max(1) as f64).sqrt()
@@ -222,10 +209,10 @@ impl<'a> Dopri5<'a> {
 
     /// Build the continuous extension of the accepted step [t, t + h].
     fn build_cont(&mut self, h: f64) {
-        for i in 0..self.y.len() {
-            let dy = self.ynew[i] - self.y[i];
+        for i in 0..self.track.y.len() {
+            let dy = self.ynew[i] - self.track.y[i];
             let bspl = h * self.k[0][i] - dy;
-            self.cont[0][i] = self.y[i];
+            self.cont[0][i] = self.track.y[i];
             self.cont[1][i] = dy;
             self.cont[2][i] = bspl;
             self.cont[3][i] = dy - h * self.k[6][i] - bspl;
@@ -237,8 +224,21 @@ impl<'a> Dopri5<'a> {
         }
     }
 
-    fn eval_cont(&self, t: f64, out: &mut [f64]) {
-        eval_cont(&self.cont, self.t_old, self.h_old, t, out);
+    /// Take the trial step of size `h` (ending at the stop time if `hits_stop`).
+    fn accept(&mut self, h: f64, hits_stop: bool) {
+        self.build_cont(h);
+        let tr = &mut self.track;
+        tr.t_old = tr.t;
+        self.h_old = h;
+        tr.t = if hits_stop {
+            tr.t_stop.unwrap_or(tr.t + h)
+        } else {
+            tr.t + h
+        };
+        std::mem::swap(&mut tr.y, &mut self.ynew);
+        let (k0, rest) = self.k.split_at_mut(1);
+        k0[0].copy_from_slice(&rest[5]); // first same as last
+        tr.stats.steps += 1;
     }
 }
 
@@ -251,110 +251,76 @@ fn eval_cont(c: &[Vec<f64>; 5], t_old: f64, h: f64, t: f64, out: &mut [f64]) {
     }
 }
 
-impl Integrator for Dopri5<'_> {
-    fn t(&self) -> f64 {
-        self.t
+impl Stepper for Dopri5<'_> {
+    fn track(&self) -> &Track {
+        &self.track
     }
-    fn state(&self, y: &mut [f64]) {
-        y.copy_from_slice(&self.y);
+    fn track_mut(&mut self) -> &mut Track {
+        &mut self.track
     }
-    fn step(&mut self) -> Result<StepOutcome, String> {
+    fn equations(&self) -> &dyn Equations {
+        self.eq
+    }
+
+    /// Trial steps, each smaller after a rejection, until one passes the error test; the
+    /// accepted one moves the state and sets the next step size.
+    fn advance(&mut self) -> Result<bool, String> {
         let mut rejected = false;
         loop {
             let mut h = self.h;
             let mut hits_stop = false;
-            if let Some(ts) = self.t_stop {
-                let left = ts - self.t;
-                if left <= 0.0 {
-                    return Ok(StepOutcome::Stop);
-                }
+            if let Some(ts) = self.track.t_stop {
+                let left = ts - self.track.t;
                 if h >= left * (1.0 - 1e-12) {
                     h = left;
                     hits_stop = true;
                 }
             }
-            if h.is_nan() || h <= 1e-14 * self.t.abs().max(1.0) {
-                return Err(format!("step size {h:e} too small at t = {}", self.t));
+            let t = self.track.t;
+            if h.is_nan() || h <= 1e-14 * t.abs().max(1.0) {
+                return Err(format!("step size {h:e} too small at t = {t}"));
             }
             let err = self.trial(h);
             if !err.is_finite() {
-                self.stats.error_test_failures += 1;
+                self.track.stats.error_test_failures += 1;
                 self.h = h * 0.2;
                 rejected = true;
                 continue;
             }
             let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
             if err > 1.0 {
-                self.stats.error_test_failures += 1;
+                self.track.stats.error_test_failures += 1;
                 self.h = h * fac.min(1.0);
                 rejected = true;
                 continue;
             }
-            // accepted
-            self.build_cont(h);
-            self.t_old = self.t;
-            self.h_old = h;
-            self.t = if hits_stop {
-                self.t_stop.unwrap_or(self.t + h)
-            } else {
-                self.t + h
-            };
-            std::mem::swap(&mut self.y, &mut self.ynew);
-            let (k0, rest) = self.k.split_at_mut(1);
-            k0[0].copy_from_slice(&rest[5]); // first same as last
-            self.stats.steps += 1;
+            self.accept(h, hits_stop);
             let grow = if rejected { fac.min(1.0) } else { fac };
             if !hits_stop {
                 self.h = (h * grow).min(self.h_max);
             }
-            let (cont, t_old, h_old) = (&self.cont, self.t_old, self.h_old);
-            let interp = |t: f64, y: &mut [f64]| eval_cont(cont, t_old, h_old, t, y);
-            let found = self
-                .rf
-                .after_step(&*self.roots, &interp, t_old, self.t, &self.y);
-            if let Some((tr, i)) = found {
-                return Ok(StepOutcome::Root(tr, i));
-            }
-            return Ok(if hits_stop {
-                StepOutcome::Stop
-            } else {
-                StepOutcome::Internal
-            });
+            return Ok(hits_stop);
         }
     }
-    fn set_stop_time(&mut self, t: f64) -> Result<(), String> {
-        self.t_stop = Some(checked_stop(t, self.t)?);
-        Ok(())
+
+    fn last_step(&self) -> (f64, f64) {
+        (self.track.t_old, self.track.t_old + self.h_old)
     }
-    fn interpolate(&self, t: f64, y: &mut [f64]) -> Result<(), String> {
-        check_in_step(t, self.t_old, self.t_old + self.h_old)?;
-        self.eval_cont(t, y);
-        Ok(())
+
+    fn dense(&self, t: f64, y: &mut [f64]) {
+        eval_cont(&self.cont, self.track.t_old, self.h_old, t, y);
     }
-    fn move_back(&mut self, t: f64) -> Result<(), String> {
-        let mut y = std::mem::take(&mut self.ytmp);
-        self.interpolate(t, &mut y)?;
-        self.y.copy_from_slice(&y);
-        self.ytmp = y;
-        self.t = t;
-        Ok(())
-    }
-    fn restart(&mut self, t: f64, y: &[f64], dy: &[f64]) -> Result<(), String> {
-        self.t = t;
-        self.y.copy_from_slice(y);
+
+    fn fresh_start(&mut self, dy: &[f64]) {
         self.k[0].copy_from_slice(dy);
-        self.t_stop = None;
-        self.fresh_start();
-        Ok(())
-    }
-    fn stats(&self) -> SolverStats {
-        self.stats.clone()
+        self.start();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solver::integrator::{FnEquations, Integrator, StepOutcome};
 
     fn run_to(dp: &mut Dopri5, t_end: f64) {
         dp.set_stop_time(t_end).unwrap();
@@ -364,20 +330,16 @@ mod tests {
     #[test]
     fn harmonic_oscillator_to_tolerance() {
         // y'' = -y, y(0) = 1: y = cos t; order 5 at rtol 1e-10 gives ~1e-9
-        let f = |_t: f64, y: &[f64], d: &mut [f64]| {
-            d[0] = y[1];
-            d[1] = -y[0];
+        let eq = FnEquations {
+            f: |_, y, d| {
+                d[0] = y[1];
+                d[1] = -y[0];
+            },
+            jac: |_, _, m| m.copy_from_slice(&[0.0, 1.0, -1.0, 0.0]),
+            g: |_, _, _| {},
+            n_roots: 0,
         };
-        let mut dp = Dopri5::new(
-            Box::new(f),
-            Box::new(|_, _, _| {}),
-            0,
-            0.0,
-            &[1.0, 0.0],
-            1e-10,
-            1e-12,
-            10.0,
-        );
+        let mut dp = Dopri5::new(&eq, 0.0, &[1.0, 0.0], 1e-10, 1e-12, 10.0);
         run_to(&mut dp, 10.0);
         let mut y = [0.0; 2];
         dp.state(&mut y);
@@ -389,9 +351,13 @@ mod tests {
     #[test]
     fn dense_output_and_root() {
         // y' = 1: root of y - 0.37 at t = 0.37, found on the interpolant
-        let f = |_t: f64, _y: &[f64], d: &mut [f64]| d[0] = 1.0;
-        let g = |_t: f64, y: &[f64], r: &mut [f64]| r[0] = y[0] - 0.37;
-        let mut dp = Dopri5::new(Box::new(f), Box::new(g), 1, 0.0, &[0.0], 1e-8, 1e-10, 1.0);
+        let eq = FnEquations {
+            f: |_, _, d| d[0] = 1.0,
+            jac: |_, _, m| m[0] = 0.0,
+            g: |_, y, r| r[0] = y[0] - 0.37,
+            n_roots: 1,
+        };
+        let mut dp = Dopri5::new(&eq, 0.0, &[0.0], 1e-8, 1e-10, 1.0);
         dp.set_stop_time(1.0).unwrap();
         loop {
             match dp.step().unwrap() {

@@ -8,9 +8,11 @@
 //! function that crosses zero twice within one step (a stuck torque that exceeds its capacity
 //! for a while).
 
-use super::integrator::StateFn as RootFn;
+/// `g(t, y, r)`: the root functions at `(t, y)` into `r`.
+pub type RootFn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
 
 /// Buffers of the root search (no allocation per step).
+#[derive(Default)]
 pub struct RootFinder {
     n: usize,
     /// The root functions are compared at this many equal sub-intervals of every step.
