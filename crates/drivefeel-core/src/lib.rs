@@ -1,26 +1,20 @@
 //! drivefeel-core: the simulator. Mechanical network, friction elements with exact stick-slip,
-//! hybrid BDF integration, model files. See `docs/architecture.md`.
+//! hybrid BDF integration (the numerics in [`solver`]), model files. See `docs/architecture.md`.
 
 // Errors carry file, line, element, key and time; they are rare and never on a hot path, so
 // their size does not matter.
 #![allow(clippy::result_large_err)]
 
-pub mod bdf;
-pub mod dopri;
 pub mod elements;
 pub mod error;
 pub mod hybrid;
-pub mod integrator;
-
-pub mod linalg;
 pub mod linearize;
 pub mod model;
 pub mod network;
-pub mod newton_matrix;
 pub mod result;
-pub mod roots;
 pub mod signals;
 pub mod simulate;
+pub mod solver;
 pub mod spec;
 pub mod table;
 
