@@ -10,22 +10,24 @@
 //! Stored energy `c (|x| - h)^2 / 2` in contact; dissipated power `(tau - tau_c) w`, which is
 //! never negative. With `b <= 1e-10` the element is a plain spring-damper.
 
-use super::{two_flanges, Ctx, Element, Power};
+use super::compliant::{Compliant, Family, Quantity, TorqueLaw};
+use super::{two_flanges, Element};
 use crate::error::Result;
-use crate::network::{Domain, FlangeId, NetBuilder, Network, Row};
+use crate::network::{Domain, NetBuilder};
 use crate::spec::Item;
 
-#[derive(Clone)]
-pub struct ElastoBacklash {
-    name: String,
-    flanges: [FlangeId; 2],
-    rel: Row,
+crate::quantities! { pub enum Q { PhiRel = "phi_rel", WRel = "w_rel", Tau = "tau" } }
+
+/// The law of `ElastoBacklash`: stiffness `c`, damping `d`, half-gap `h`, zero twist `x0`.
+#[derive(Clone, Debug)]
+pub struct BacklashLaw {
     c: f64,
     d: f64,
     h: f64,
     x0: f64,
-    x_start: f64,
 }
+
+pub type ElastoBacklash = Compliant<BacklashLaw>;
 
 pub fn parse(
     dom: Option<Domain>,
@@ -53,67 +55,64 @@ pub fn parse(
     item.finish(&["type", "name"])?;
     let flanges = two_flanges(net, &item.name, Domain::Rotational);
     let h = if b <= 1e-10 { 0.0 } else { b / 2.0 };
-    Ok(Some(Box::new(ElastoBacklash {
-        name: item.name.clone(),
+    let law = BacklashLaw { c, d, h, x0 };
+    Ok(Some(Box::new(ElastoBacklash::between(
+        item.name.clone(),
         flanges,
-        rel: Row::default(),
-        c,
-        d,
-        h,
-        x0,
+        law,
         x_start,
-    })))
+    ))))
 }
 
-impl ElastoBacklash {
+/// `(tau, tau_c)` in contact or in the gap, for twist `x` (from the middle of the gap),
+/// relative speed `w` and half-gap `h > 0`: the torque never pulls the flanges together.
+pub fn contact_torques(c: f64, d: f64, h: f64, x: f64, w: f64) -> (f64, f64) {
+    let td = d * w;
+    if x > h {
+        let tc = c * (x - h);
+        if tc + td <= 0.0 {
+            (0.0, tc)
+        } else {
+            (tc + tc.min(td), tc)
+        }
+    } else if x < -h {
+        let tc = c * (x + h);
+        if tc + td >= 0.0 {
+            (0.0, tc)
+        } else {
+            (tc + tc.max(td), tc)
+        }
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+impl BacklashLaw {
     /// (tau, tau_c) for twist `x` (relative to phi_rel0) and relative speed `w`.
-    fn torque(&self, x: f64, w: f64) -> (f64, f64) {
-        let td = self.d * w;
+    fn torques(&self, x: f64, w: f64) -> (f64, f64) {
         if self.h == 0.0 {
             let tc = self.c * x;
-            return (tc + td, tc);
+            return (tc + self.d * w, tc);
         }
-        if x > self.h {
-            let tc = self.c * (x - self.h);
-            if tc + td <= 0.0 {
-                (0.0, tc)
-            } else {
-                (tc + tc.min(td), tc)
-            }
-        } else if x < -self.h {
-            let tc = self.c * (x + self.h);
-            if tc + td >= 0.0 {
-                (0.0, tc)
-            } else {
-                (tc + tc.max(td), tc)
-            }
-        } else {
-            (0.0, 0.0)
-        }
+        contact_torques(self.c, self.d, self.h, x, w)
     }
 }
 
-impl Element for ElastoBacklash {
-    fn clone_box(&self) -> Box<dyn Element> {
-        Box::new(self.clone())
+impl TorqueLaw for BacklashLaw {
+    fn tau(&self, x: &[f64], w: f64) -> f64 {
+        self.torques(x[0] - self.x0, w).0
     }
-    fn name(&self) -> &str {
-        &self.name
+    fn stored(&self, x: &[f64]) -> f64 {
+        let xr = (x[0] - self.x0).abs();
+        if self.h == 0.0 || xr > self.h {
+            0.5 * self.c * (xr - self.h).powi(2)
+        } else {
+            0.0
+        }
     }
-    fn bind(&mut self, net: &Network) {
-        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
-    }
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn init_states(&self, x: &mut [f64]) {
-        x[0] = self.x_start;
-    }
-    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
-        let w = self.rel.dot(c.u);
-        dx[0] = w;
-        let (tau, _) = self.torque(x[0] - self.x0, w);
-        self.rel.add_force(-tau, f);
+    fn dissipated(&self, x: &[f64], w: f64) -> f64 {
+        let (tau, tc) = self.torques(x[0] - self.x0, w);
+        (tau - tc) * w
     }
     fn n_roots(&self) -> usize {
         if self.h > 0.0 {
@@ -122,36 +121,22 @@ impl Element for ElastoBacklash {
             0
         }
     }
-    fn roots(&self, _c: &Ctx, x: &[f64], r: &mut [f64]) {
+    fn roots(&self, x: &[f64], _w: f64, r: &mut [f64]) {
         let xr = x[0] - self.x0;
         r[0] = xr - self.h;
         r[1] = xr + self.h;
     }
-    fn stored_energy(&self, x: &[f64]) -> f64 {
-        let xr = (x[0] - self.x0).abs();
-        if self.h == 0.0 || xr > self.h {
-            0.5 * self.c * (xr - self.h).powi(2)
-        } else {
-            0.0
-        }
-    }
-    fn power(&self, c: &Ctx, x: &[f64]) -> Power {
-        let w = self.rel.dot(c.u);
-        let (tau, tc) = self.torque(x[0] - self.x0, w);
-        Power {
-            dissipated: (tau - tc) * w,
-            source: 0.0,
-        }
-    }
+}
+
+impl Family for BacklashLaw {
     fn quantities(&self) -> &'static [&'static str] {
-        &["phi_rel", "w_rel", "tau"]
+        Q::NAMES
     }
-    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        let w = self.rel.dot(c.u);
-        match q {
-            0 => x[0],
-            1 => w,
-            _ => self.torque(x[0] - self.x0, w).0,
+    fn quantity(&self, q: usize) -> Quantity {
+        match Q::ALL[q] {
+            Q::PhiRel => Quantity::Twist,
+            Q::WRel => Quantity::Rate,
+            Q::Tau => Quantity::Torque,
         }
     }
 }
@@ -160,16 +145,12 @@ impl Element for ElastoBacklash {
 mod tests {
     use super::*;
 
-    fn el(d: f64) -> ElastoBacklash {
-        ElastoBacklash {
-            name: "b".into(),
-            flanges: [FlangeId(1), FlangeId(2)],
-            rel: Row::default(),
+    fn el(d: f64) -> BacklashLaw {
+        BacklashLaw {
             c: 100.0,
             d,
             h: 0.1,
             x0: 0.0,
-            x_start: 0.0,
         }
     }
 
@@ -179,7 +160,7 @@ mod tests {
         for i in -300..=300 {
             let x = i as f64 * 1e-3;
             for w in [-20.0, -1.0, 0.0, 1.0, 20.0] {
-                let (tau, _) = e.torque(x, w);
+                let (tau, _) = e.torques(x, w);
                 if x > 0.1 {
                     assert!(tau >= 0.0, "pull at x={x} w={w}");
                 } else if x < -0.1 {
@@ -188,9 +169,9 @@ mod tests {
                     assert_eq!(tau, 0.0);
                 }
                 // continuity at the contact edges: tau -> 0 as |x| -> h
-                let (t_edge, _) = e.torque(0.1 + 1e-12, w);
+                let (t_edge, _) = e.torques(0.1 + 1e-12, w);
                 assert!(t_edge.abs() < 1e-8);
-                let p = e.torque(x, w);
+                let p = e.torques(x, w);
                 assert!((p.0 - p.1) * w >= -1e-12, "negative dissipation");
             }
         }

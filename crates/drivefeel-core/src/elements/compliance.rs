@@ -33,6 +33,8 @@
 //!   leaves the twist `x = p`. A closed cycle between `+tau_max` and `-tau_max` dissipates
 //!   `4 tau_y (tau_max - tau_y)/h`, the area of its loop.
 
+use super::backlash::contact_torques;
+use super::compliant::{Link, TorqueLaw};
 use crate::error::Result;
 use crate::spec::Item;
 
@@ -127,7 +129,7 @@ pub struct PlasticLaw {
     d: f64,
     flow: Flow,
     /// Yield levels of `xi` while elastic: `tau_y` and `-tau_y` moved out by a rounding margin
-    /// at each event (see [`Compliance::event`]).
+    /// at each event (see [`TorqueLaw::event`]).
     hi: f64,
     lo: f64,
 }
@@ -154,17 +156,17 @@ pub enum Law {
     Plastic(PlasticLaw),
 }
 
-/// One compliant (or rigid) part: its law and the start values of its states.
+/// The law of one compliant (or rigid) part, with the start value of its set angle.
 #[derive(Debug, Clone)]
 pub struct Compliance {
     pub law: Law,
-    x_start: f64,
     p_start: f64,
 }
 
-/// Read a law from `item` (a part of a shaft). `c_geo` is a stiffness computed from the
-/// geometry, used where the law takes a stiffness `c`; `c` may then not be given as well.
-pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Compliance> {
+/// Read a law and the start twist from `item` (a part of a shaft). `c_geo` is a stiffness
+/// computed from the geometry, used where the law takes a stiffness `c`; `c` may then not be
+/// given as well.
+pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Link<Compliance>> {
     let model = item.req_str("model")?;
     let stiffness = |positive: bool| -> Result<f64> {
         let c = match (item.opt_f64("c")?, c_geo) {
@@ -268,18 +270,13 @@ pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Compliance> {
     } else {
         0.0
     };
-    Ok(Compliance {
-        law,
-        x_start,
-        p_start,
-    })
+    Ok(Link::new(Compliance { law, p_start }, x_start))
 }
 
 impl Compliance {
     pub fn rigid() -> Compliance {
         Compliance {
             law: Law::Rigid,
-            x_start: 0.0,
             p_start: 0.0,
         }
     }
@@ -292,39 +289,12 @@ impl Compliance {
         matches!(self.law, Law::Plastic(_))
     }
 
-    /// Linear spring-damper `(c, d)`, if the law is one.
-    pub fn linear(&self) -> Option<(f64, f64)> {
-        match self.law {
-            Law::Linear { c, d } => Some((c, d)),
-            _ => None,
-        }
-    }
-
-    pub fn n_states(&self) -> usize {
-        match self.law {
-            Law::Rigid => 0,
-            Law::Plastic(_) => 2,
-            _ => 1,
-        }
-    }
-
-    pub fn init_states(&self, x: &mut [f64]) {
-        match self.law {
-            Law::Rigid => {}
-            Law::Plastic(_) => {
-                x[0] = self.x_start;
-                x[1] = self.p_start;
-            }
-            _ => x[0] = self.x_start,
-        }
-    }
-
     /// Torque and its spring part `(tau, tau_c)`; `tau - tau_c` is the damping torque.
     fn torques(&self, x: &[f64], w: f64) -> (f64, f64) {
         match &self.law {
             Law::Rigid => (0.0, 0.0),
             Law::Linear { c, d } => (c * x[0] + d * w, c * x[0]),
-            Law::Backlash { c, d, hg } => backlash(*c, *d, *hg, x[0], w),
+            Law::Backlash { c, d, hg } => contact_torques(*c, *d, *hg, x[0], w),
             Law::Table(t) => {
                 let tc = t.spring(x[0]);
                 (tc + t.d * w, tc)
@@ -336,25 +306,43 @@ impl Compliance {
         }
     }
 
-    /// The transmitted torque.
-    pub fn torque(&self, x: &[f64], w: f64) -> f64 {
+    /// The plastic set angle (0 for laws without one).
+    pub fn set_angle(&self, x: &[f64]) -> f64 {
+        if self.is_plastic() {
+            x[1]
+        } else {
+            0.0
+        }
+    }
+}
+
+/// States: the twist (none for `rigid`), then the set angle of `plastic`.
+impl TorqueLaw for Compliance {
+    fn has_twist(&self) -> bool {
+        !self.is_rigid()
+    }
+
+    fn n_inner(&self) -> usize {
+        usize::from(self.is_plastic())
+    }
+
+    fn init_inner(&self, inner: &mut [f64]) {
+        if self.is_plastic() {
+            inner[0] = self.p_start;
+        }
+    }
+
+    fn inner_rates(&self, _x: &[f64], w: f64, d_inner: &mut [f64]) {
+        if let Law::Plastic(p) = &self.law {
+            d_inner[0] = p.set_rate(w);
+        }
+    }
+
+    fn tau(&self, x: &[f64], w: f64) -> f64 {
         self.torques(x, w).0
     }
 
-    /// Derivatives of the own states and the torque.
-    pub fn eval(&self, x: &[f64], w: f64, dx: &mut [f64]) -> f64 {
-        match &self.law {
-            Law::Rigid => return 0.0,
-            Law::Plastic(p) => {
-                dx[0] = w;
-                dx[1] = p.set_rate(w);
-            }
-            _ => dx[0] = w,
-        }
-        self.torque(x, w)
-    }
-
-    pub fn stored_energy(&self, x: &[f64]) -> f64 {
+    fn stored(&self, x: &[f64]) -> f64 {
         match &self.law {
             Law::Rigid => 0.0,
             Law::Linear { c, .. } => 0.5 * c * x[0] * x[0],
@@ -375,7 +363,7 @@ impl Compliance {
     }
 
     /// Power turned into heat (>= 0): damping, and plastic work `xi dp/dt` while yielding.
-    pub fn dissipated(&self, x: &[f64], w: f64) -> f64 {
+    fn dissipated(&self, x: &[f64], w: f64) -> f64 {
         let (tau, tc) = self.torques(x, w);
         let plastic = match &self.law {
             Law::Plastic(p) => p.xi(x[0], x[1]) * p.set_rate(w),
@@ -384,7 +372,7 @@ impl Compliance {
         (tau - tc) * w + plastic
     }
 
-    pub fn n_roots(&self) -> usize {
+    fn n_roots(&self) -> usize {
         match &self.law {
             Law::Backlash { .. } | Law::Plastic(_) => 2,
             Law::Table(t) => t.x.len() - 2,
@@ -393,7 +381,7 @@ impl Compliance {
     }
 
     /// Kinks: contact begin and end, table breakpoints, yield and unloading.
-    pub fn roots(&self, x: &[f64], w: f64, r: &mut [f64]) {
+    fn roots(&self, x: &[f64], w: f64, r: &mut [f64]) {
         match &self.law {
             Law::Backlash { hg, .. } => {
                 r[0] = x[0] - hg;
@@ -419,8 +407,8 @@ impl Compliance {
         }
     }
 
-    /// Switch elastic/yielding at an event; a description of the change, if any.
-    pub fn event(&mut self, x: &[f64], w: f64) -> Option<&'static str> {
+    /// Switch elastic/yielding at an event.
+    fn event(&mut self, x: &[f64], w: f64) -> Option<&'static str> {
         let Law::Plastic(p) = &mut self.law else {
             return None;
         };
@@ -449,37 +437,6 @@ impl Compliance {
             _ => None,
         }
     }
-
-    /// The plastic set angle (0 for laws without one).
-    pub fn set_angle(&self, x: &[f64]) -> f64 {
-        if self.is_plastic() {
-            x[1]
-        } else {
-            0.0
-        }
-    }
-}
-
-/// MSL ElastoBacklash: `(tau, tau_c)` for twist `x`, relative speed `w`, half-gap `hg > 0`.
-fn backlash(c: f64, d: f64, hg: f64, x: f64, w: f64) -> (f64, f64) {
-    let td = d * w;
-    if x > hg {
-        let tc = c * (x - hg);
-        if tc + td <= 0.0 {
-            (0.0, tc)
-        } else {
-            (tc + tc.min(td), tc)
-        }
-    } else if x < -hg {
-        let tc = c * (x + hg);
-        if tc + td >= 0.0 {
-            (0.0, tc)
-        } else {
-            (tc + tc.max(td), tc)
-        }
-    } else {
-        (0.0, 0.0)
-    }
 }
 
 #[cfg(test)]
@@ -497,7 +454,6 @@ mod tests {
                 hi: tau_y,
                 lo: -tau_y,
             }),
-            x_start: 0.0,
             p_start: 0.0,
         }
     }
@@ -522,8 +478,8 @@ mod tests {
                     step = to_yield * (1.0 + 1e-12);
                 }
             }
-            let mut d = [0.0; 2];
-            law.eval(x, step, &mut d);
+            let mut d = [step, 0.0];
+            law.inner_rates(x, step, &mut d[1..]);
             diss += law.dissipated(x, step);
             x[0] += d[0];
             x[1] += d[1];
@@ -548,9 +504,9 @@ mod tests {
         assert!((x[1] - p).abs() < 1e-12, "set {} vs {p}", x[1]);
         // the cut a hair past the yield level leaves xi 5e-11 above tau_y
         assert!(
-            (law.torque(&x, 0.0) - tau_max).abs() < 1e-9,
+            (law.tau(&x, 0.0) - tau_max).abs() < 1e-9,
             "{}",
-            law.torque(&x, 0.0) - tau_max
+            law.tau(&x, 0.0) - tau_max
         );
         assert!((d1 - tau_y * p).abs() < 1e-10 * d1, "{d1}");
         // unloading to tau = 0 is elastic (tau_max < 2 tau_y): the twist is the set
@@ -560,7 +516,7 @@ mod tests {
         let x_lo = -x_max; // by symmetry the state at -tau_max mirrors the one at +tau_max
         let d3 = advance(&mut law, &mut x, x_lo - x_max);
         assert!((x[1] + p).abs() < 1e-12, "{}", x[1]);
-        assert!((law.torque(&x, 0.0) + tau_max).abs() < 1e-9);
+        assert!((law.tau(&x, 0.0) + tau_max).abs() < 1e-9);
         let d4 = advance(&mut law, &mut x, x_max - x_lo);
         assert!((x[1] - p).abs() < 1e-12);
         let area = 4.0 * tau_y * (tau_max - tau_y) / h;

@@ -9,6 +9,7 @@
 pub mod backlash;
 pub mod chassis;
 pub mod compliance;
+pub mod compliant;
 pub mod constraints;
 pub mod differential;
 pub mod engine;

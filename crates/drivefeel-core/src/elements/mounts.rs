@@ -19,26 +19,40 @@
 //! receives `+tau` (the reaction torque). Stored energy `c_rot theta^2 / 2`, dissipated power
 //! `d_rot theta'^2`.
 
+use super::compliant::{Compliant, Family, Quantity, TorqueLaw};
 use super::spring_damper::LinearLaw;
-use super::{Ctx, Element, Power};
+use super::Element;
 use crate::error::Result;
-use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
+use crate::network::{Domain, FlangeKind, NetBuilder};
 use crate::spec::Item;
 
-/// At most this many mount rows (one output `F_i` each).
-pub const MAX_MOUNTS: usize = 4;
+// The mount forces F_1 .. F_4 follow each other, in the order of the rows.
+crate::quantities! {
+    pub enum Q {
+        PhiRel = "phi_rel",
+        WRel = "w_rel",
+        Tau = "tau",
+        F1 = "F_1",
+        F2 = "F_2",
+        F3 = "F_3",
+        F4 = "F_4",
+    }
+}
 
-#[derive(Clone)]
-pub struct PowertrainMount {
-    name: String,
-    flanges: [FlangeId; 2],
-    rel: Row,
-    /// `c_rot = sum k l^2`, `d_rot = sum c l^2` on the block's angle relative to the body.
+/// At most this many mount rows (one output `F_i` each).
+pub const MAX_MOUNTS: usize = Q::ALL.len() - Q::F1 as usize;
+
+/// The mounts' law on the block's angle relative to the body.
+#[derive(Clone, Debug)]
+pub struct MountLaw {
+    /// `c_rot = sum k l^2`, `d_rot = sum c l^2`.
     law: LinearLaw,
     /// Rows `[k, c, lever]` (empty when `c_rot`, `d_rot` were given directly).
     mounts: Vec<[f64; 3]>,
-    theta_start: f64,
 }
+
+/// Flanges [body, block]: `phi_rel = theta`, `+tau` on the body, `-tau` on the block.
+pub type PowertrainMount = Compliant<MountLaw>;
 
 pub fn parse(
     dom: Option<Domain>,
@@ -56,18 +70,20 @@ pub fn parse(
     let body = net.flange(&item.name, "body", Domain::Rotational, FlangeKind::Support);
     let block = net.flange(&item.name, "block", Domain::Rotational, FlangeKind::Normal);
     net.add_mass(block, j, &item.name);
-    Ok(Some(Box::new(PowertrainMount {
-        name: item.name.clone(),
-        flanges: [body, block],
-        rel: Row::default(),
+    let law = MountLaw {
         law: LinearLaw {
             c: c_rot,
             d: d_rot,
             x0: 0.0,
         },
         mounts,
+    };
+    Ok(Some(Box::new(PowertrainMount::between(
+        item.name.clone(),
+        [body, block],
+        law,
         theta_start,
-    })))
+    ))))
 }
 
 type Stiffness = (f64, f64, Vec<[f64; 3]>);
@@ -129,63 +145,38 @@ fn stiffness(item: &Item) -> Result<Stiffness> {
     }
 }
 
-impl PowertrainMount {
+impl TorqueLaw for MountLaw {
     #[inline]
-    fn tau(&self, theta: f64, w: f64) -> f64 {
-        self.law.tau(theta, w)
+    fn tau(&self, x: &[f64], w: f64) -> f64 {
+        self.law.tau(x, w)
+    }
+    fn stored(&self, x: &[f64]) -> f64 {
+        self.law.stored(x)
+    }
+    fn dissipated(&self, x: &[f64], w: f64) -> f64 {
+        self.law.dissipated(x, w)
     }
 }
 
-impl Element for PowertrainMount {
-    fn clone_box(&self) -> Box<dyn Element> {
-        Box::new(self.clone())
-    }
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn bind(&mut self, net: &Network) {
-        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
-    }
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn init_states(&self, x: &mut [f64]) {
-        x[0] = self.theta_start;
-    }
-    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
-        let w = self.rel.dot(c.u);
-        dx[0] = w;
-        // rel = w_block - w_body: a force s on it is +s on the block, -s on the body
-        self.rel.add_force(-self.tau(x[0], w), f);
-    }
-    fn stored_energy(&self, x: &[f64]) -> f64 {
-        self.law.stored(x[0])
-    }
-    fn power(&self, c: &Ctx, _x: &[f64]) -> Power {
-        let w = self.rel.dot(c.u);
-        Power {
-            dissipated: self.law.dissipated(w),
-            source: 0.0,
-        }
-    }
+impl Family for MountLaw {
     fn quantities(&self) -> &'static [&'static str] {
-        static Q: [&str; 7] = ["phi_rel", "w_rel", "tau", "F_1", "F_2", "F_3", "F_4"];
-        &Q[..3 + self.mounts.len()]
+        &Q::NAMES[..Q::F1 as usize + self.mounts.len()]
     }
-    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        let w = self.rel.dot(c.u);
-        match q {
-            0 => x[0],
-            1 => w,
-            2 => self.tau(x[0], w),
-            i => {
-                let [k, cm, l] = self.mounts[i - 3];
-                k * l * x[0] + cm * l * w
-            }
+    fn quantity(&self, q: usize) -> Quantity {
+        match Q::ALL[q] {
+            Q::PhiRel => Quantity::Twist,
+            Q::WRel => Quantity::Rate,
+            Q::Tau => Quantity::Torque,
+            f @ (Q::F1 | Q::F2 | Q::F3 | Q::F4) => Quantity::Part(f as usize - Q::F1 as usize),
         }
     }
-    fn initial_speed(&self) -> Option<(Row, f64, bool)> {
+    /// `F_i = k_i l_i theta + c_i l_i theta'`.
+    fn part(&self, i: usize, x: &[f64], w: f64) -> f64 {
+        let [k, cm, l] = self.mounts[i];
+        k * l * x[0] + cm * l * w
+    }
+    fn starts_together(&self) -> bool {
         // the block starts moving with the body unless something else prescribes its speed
-        Some((self.rel.clone(), 0.0, false))
+        true
     }
 }

@@ -23,6 +23,7 @@
 //! no law uses them yet (a cardan joint's non-uniform speed ratio at an angle is not modelled).
 
 use super::compliance::{self, Compliance};
+use super::compliant::{Link, TorqueLaw};
 use super::{Ctx, Element, Power};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
@@ -91,17 +92,25 @@ pub fn tube_properties(outer: f64, inner: f64, length: f64, g: f64, rho: f64) ->
 
 const PARTS: [&str; 3] = ["joint_a", "tube", "joint_b"];
 const FLANGES: [&str; 4] = ["flange_a", "tube_a", "tube_b", "flange_b"];
-const QUANTITIES: [&str; 9] = [
-    "tau",
-    "phi_rel",
-    "w_rel",
-    "phi_rel_a",
-    "phi_rel_tube",
-    "phi_rel_b",
-    "phi_p_a",
-    "phi_p_tube",
-    "phi_p_b",
-];
+/// Indices of the parts in [`PARTS`].
+const JOINT_A: usize = 0;
+const TUBE: usize = 1;
+const JOINT_B: usize = 2;
+
+// The part twists and the set angles each follow the order of PARTS.
+crate::quantities! {
+    pub enum Q {
+        Tau = "tau",
+        PhiRel = "phi_rel",
+        WRel = "w_rel",
+        PhiRelA = "phi_rel_a",
+        PhiRelTube = "phi_rel_tube",
+        PhiRelB = "phi_rel_b",
+        PhiPA = "phi_p_a",
+        PhiPTube = "phi_p_tube",
+        PhiPB = "phi_p_b",
+    }
+}
 const GEOMETRY_KEYS: &str = "outer_diameter, inner_diameter or wall, length, material or G and rho";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,12 +119,12 @@ pub enum JointKind {
     Cardan,
 }
 
+/// One part: its law on the relative row between its two flanges, its inertia and mass.
 #[derive(Clone)]
 struct Part {
-    law: Compliance,
+    link: Link<Compliance>,
     j: f64,
     m: f64,
-    rel: Row,
     /// Offsets of the part's states and roots within the element's.
     off: usize,
     roff: usize,
@@ -124,16 +133,21 @@ struct Part {
 impl Part {
     fn rigid() -> Part {
         Part {
-            law: Compliance::rigid(),
+            link: Link::new(Compliance::rigid(), 0.0),
             j: 0.0,
             m: 0.0,
-            rel: Row::default(),
             off: 0,
             roff: 0,
         }
     }
+    fn is_rigid(&self) -> bool {
+        self.link.law.is_rigid()
+    }
+    fn n_states(&self) -> usize {
+        self.link.n_states()
+    }
     fn states<'x>(&self, x: &'x [f64]) -> &'x [f64] {
-        &x[self.off..self.off + self.law.n_states()]
+        &x[self.off..self.off + self.n_states()]
     }
 }
 
@@ -146,7 +160,7 @@ pub struct Shaft {
     n_roots: usize,
     /// The part whose torque is `tau`: the tube, else the compliant joint.
     main: usize,
-    n_quantities: usize,
+    quantities: &'static [&'static str],
     w_start: Option<f64>,
     /// Velocity rows of tube_a, tube_b, flange_a, flange_b, and of flange_b - flange_a.
     rows: [Row; 4],
@@ -256,11 +270,11 @@ fn parse_part(item: &Item, tube: bool) -> Result<(Part, Option<JointKind>)> {
             }
         })
     };
-    let law = compliance::parse(item, props.map(|p| p.c))?;
+    let link = compliance::parse(item, props.map(|p| p.c))?;
     item.finish(&[])?;
     Ok((
         Part {
-            law,
+            link,
             j,
             m,
             ..Part::rigid()
@@ -316,7 +330,7 @@ pub fn parse(
     let f = FLANGES.map(|n| net.flange(&item.name, n, Domain::Rotational, FlangeKind::Normal));
     let (mut off, mut roff) = (0, 0);
     for (i, p) in parts.iter_mut().enumerate() {
-        if p.law.is_rigid() {
+        if p.is_rigid() {
             net.rigid(f[i], f[i + 1]);
         }
         if p.j > 0.0 {
@@ -325,17 +339,25 @@ pub fn parse(
         }
         p.off = off;
         p.roff = roff;
-        off += p.law.n_states();
-        roff += p.law.n_roots();
+        off += p.n_states();
+        roff += p.link.law.n_roots();
     }
-    let compliant = parts.iter().filter(|p| !p.law.is_rigid()).count();
-    let plastic = parts.iter().any(|p| p.law.is_plastic());
-    let main = if !parts[1].law.is_rigid() {
-        1
-    } else if !parts[0].law.is_rigid() {
-        0
+    let compliant = parts.iter().filter(|p| !p.is_rigid()).count();
+    let plastic = parts.iter().any(|p| p.link.law.is_plastic());
+    let main = if !parts[TUBE].is_rigid() {
+        TUBE
+    } else if !parts[JOINT_A].is_rigid() {
+        JOINT_A
     } else {
-        2
+        JOINT_B
+    };
+    // the set angles with a plastic part, the part twists with more than one compliant part
+    let n_quantities = if plastic {
+        Q::ALL.len()
+    } else if compliant > 1 {
+        Q::PhiPA as usize
+    } else {
+        Q::PhiRelA as usize
     };
     Ok(Some(Box::new(Shaft {
         name: item.name.clone(),
@@ -344,13 +366,7 @@ pub fn parse(
         n_states: off,
         n_roots: roff,
         main,
-        n_quantities: if plastic {
-            9
-        } else if compliant > 1 {
-            6
-        } else {
-            3
-        },
+        quantities: &Q::NAMES[..n_quantities],
         w_start,
         rows: Default::default(),
         rel_total: Row::default(),
@@ -361,7 +377,7 @@ pub fn parse(
 
 /// Reject an all-rigid shaft and a node without inertia between two compliant parts.
 fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
-    if parts.iter().all(|p| p.law.is_rigid()) {
+    if parts.iter().all(|p| p.is_rigid()) {
         let j: f64 = parts.iter().map(|p| p.j).sum();
         return Err(item.err(
             Some("tube"),
@@ -374,11 +390,11 @@ fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
     let mut node = 1;
     while node <= 2 {
         let mut last = node;
-        while last < 3 && parts[last].law.is_rigid() {
+        while last < 3 && parts[last].is_rigid() {
             last += 1;
         }
         // the body spans nodes node..=last; it is internal if it touches neither end
-        if !parts[node - 1].law.is_rigid() && last < 3 {
+        if !parts[node - 1].is_rigid() && last < 3 {
             let j: f64 = (node - 1..=last).map(|k| parts[k].j).sum();
             if j == 0.0 {
                 let (left, right) = (PARTS[node - 1], PARTS[last]);
@@ -418,7 +434,7 @@ impl Shaft {
 
     fn twist(&self, k: usize, x: &[f64]) -> f64 {
         let p = &self.parts[k];
-        if p.law.is_rigid() {
+        if p.is_rigid() {
             0.0
         } else {
             x[p.off]
@@ -436,8 +452,8 @@ impl Element for Shaft {
     fn bind(&mut self, net: &Network) {
         let f = self.flanges;
         for (i, p) in self.parts.iter_mut().enumerate() {
-            if !p.law.is_rigid() {
-                p.rel = net.relative_row(f[i], f[i + 1]);
+            if !p.is_rigid() {
+                p.link.rel = net.relative_row(f[i], f[i + 1]);
             }
         }
         self.rows = [net.row(f[1]), net.row(f[2]), net.row(f[0]), net.row(f[3])];
@@ -448,15 +464,13 @@ impl Element for Shaft {
     }
     fn init_states(&self, x: &mut [f64]) {
         for p in &self.parts {
-            p.law.init_states(&mut x[p.off..p.off + p.law.n_states()]);
+            p.link.init_states(&mut x[p.off..p.off + p.n_states()]);
         }
     }
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
-        for p in self.parts.iter().filter(|p| !p.law.is_rigid()) {
-            let w = p.rel.dot(c.u);
-            let k = p.law.n_states();
-            let tau = p.law.eval(p.states(x), w, &mut dx[p.off..p.off + k]);
-            p.rel.add_force(-tau, f);
+        for p in self.parts.iter().filter(|p| !p.is_rigid()) {
+            let k = p.n_states();
+            p.link.eval(c.u, p.states(x), &mut dx[p.off..p.off + k], f);
         }
     }
     fn n_roots(&self) -> usize {
@@ -464,36 +478,32 @@ impl Element for Shaft {
     }
     fn roots(&self, c: &Ctx, x: &[f64], r: &mut [f64]) {
         for p in &self.parts {
-            let n = p.law.n_roots();
+            let n = p.link.law.n_roots();
             if n > 0 {
-                let w = p.rel.dot(c.u);
-                p.law.roots(p.states(x), w, &mut r[p.roff..p.roff + n]);
+                p.link.roots(c.u, p.states(x), &mut r[p.roff..p.roff + n]);
             }
         }
     }
     fn event(&mut self, c: &Ctx, x: &[f64], changes: &mut Vec<String>) {
         for (i, p) in self.parts.iter_mut().enumerate() {
-            if p.law.is_plastic() {
-                let w = p.rel.dot(c.u);
-                let xs = &x[p.off..p.off + p.law.n_states()];
-                if let Some(d) = p.law.event(xs, w) {
-                    changes.push(format!("{}.{}: {d}", self.name, PARTS[i]));
-                }
+            let xs = &x[p.off..p.off + p.n_states()];
+            if let Some(d) = p.link.event(c.u, xs) {
+                changes.push(format!("{}.{}: {d}", self.name, PARTS[i]));
             }
         }
     }
     fn stored_energy(&self, x: &[f64]) -> f64 {
         self.parts
             .iter()
-            .map(|p| p.law.stored_energy(p.states(x)))
+            .map(|p| p.link.law.stored(p.states(x)))
             .sum()
     }
     fn power(&self, c: &Ctx, x: &[f64]) -> Power {
         let dissipated = self
             .parts
             .iter()
-            .filter(|p| !p.law.is_rigid())
-            .map(|p| p.law.dissipated(p.states(x), p.rel.dot(c.u)))
+            .filter(|p| !p.is_rigid())
+            .map(|p| p.link.dissipated(c.u, p.states(x)))
             .sum();
         Power {
             dissipated,
@@ -501,21 +511,26 @@ impl Element for Shaft {
         }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        &QUANTITIES[..self.n_quantities]
+        self.quantities
     }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        match q {
-            0 => {
+        let set_angle = |k: usize| {
+            let p = &self.parts[k];
+            p.link.law.set_angle(p.states(x))
+        };
+        match Q::ALL[q] {
+            Q::Tau => {
                 let p = &self.parts[self.main];
-                p.law.torque(p.states(x), p.rel.dot(c.u))
+                p.link.law.tau(p.states(x), p.link.rel.dot(c.u))
             }
-            1 => (0..3).map(|k| self.twist(k, x)).sum(),
-            2 => self.rel_total.dot(c.u),
-            3..=5 => self.twist(q - 3, x),
-            _ => {
-                let p = &self.parts[q - 6];
-                p.law.set_angle(p.states(x))
-            }
+            Q::PhiRel => (0..PARTS.len()).map(|k| self.twist(k, x)).sum(),
+            Q::WRel => self.rel_total.dot(c.u),
+            Q::PhiRelA => self.twist(JOINT_A, x),
+            Q::PhiRelTube => self.twist(TUBE, x),
+            Q::PhiRelB => self.twist(JOINT_B, x),
+            Q::PhiPA => set_angle(JOINT_A),
+            Q::PhiPTube => set_angle(TUBE),
+            Q::PhiPB => set_angle(JOINT_B),
         }
     }
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {

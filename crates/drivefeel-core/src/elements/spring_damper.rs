@@ -1,13 +1,17 @@
-//! Linear compliances between two flanges (MSL `Spring`, `Damper`, `SpringDamper`).
+//! Linear compliances between two flanges (MSL `Spring`, `Damper`, `SpringDamper`), laws of
+//! the compliant element (`compliant.rs`).
 //!
 //! With `phi_rel = phi_b - phi_a` (a state of the element, `d phi_rel/dt = w_rel`) and
-//! `w_rel = w_b - w_a`: `tau = c (phi_rel - phi_rel0) + d w_rel`, acting `+tau` on flange_a and
-//! `-tau` on flange_b. Stored energy `c (phi_rel - phi_rel0)^2 / 2`, dissipated power
-//! `d w_rel^2`. Translational variants use `s_rel`, `v_rel`, `f` with the same equations.
+//! `w_rel = w_b - w_a`: `tau = c (phi_rel - phi_rel0) + d w_rel` (N m; `c` N m/rad, `d`
+//! N m s/rad), acting `+tau` on flange_a and `-tau` on flange_b. Stored energy
+//! `c (phi_rel - phi_rel0)^2 / 2`, dissipated power `d w_rel^2`. Translational variants use
+//! `s_rel`, `v_rel`, `f` with the same equations. A pure `Damper` (`c = 0`) owns no twist
+//! state: its law is evaluated at `phi_rel0`, and `phi_rel` (`s_rel`) is integrated on request.
 
-use super::{two_flanges, Ctx, Element, Power};
+use super::compliant::{Compliant, Family, Quantity, TorqueLaw};
+use super::{two_flanges, Element};
 use crate::error::Result;
-use crate::network::{Domain, FlangeId, NetBuilder, Network, Row};
+use crate::network::{Domain, NetBuilder};
 use crate::spec::Item;
 
 /// The linear spring-damper law on one relative coordinate `x` (twist or stretch) with rate
@@ -22,32 +26,55 @@ pub struct LinearLaw {
 }
 
 impl LinearLaw {
+    /// `c (x - x0) + d w` at the twist `x`.
     #[inline]
-    pub fn tau(&self, x: f64, w: f64) -> f64 {
+    pub fn torque(&self, x: f64, w: f64) -> f64 {
         self.c * (x - self.x0) + self.d * w
     }
+}
+
+impl TorqueLaw for LinearLaw {
     #[inline]
-    pub fn stored(&self, x: f64) -> f64 {
-        0.5 * self.c * (x - self.x0).powi(2)
+    fn tau(&self, x: &[f64], w: f64) -> f64 {
+        self.torque(x[0], w)
     }
     #[inline]
-    pub fn dissipated(&self, w: f64) -> f64 {
+    fn stored(&self, x: &[f64]) -> f64 {
+        0.5 * self.c * (x[0] - self.x0).powi(2)
+    }
+    #[inline]
+    fn dissipated(&self, _x: &[f64], w: f64) -> f64 {
         self.d * w * w
     }
 }
 
-#[derive(Clone)]
-pub struct SpringDamper {
-    name: String,
+crate::quantities! {
+    pub enum Q {
+        PhiRel = "phi_rel",
+        WRel = "w_rel",
+        Tau = "tau",
+        SRel = "s_rel",
+        VRel = "v_rel",
+        F = "f",
+    }
+}
+
+static ROTATIONAL: [Q; 3] = [Q::PhiRel, Q::WRel, Q::Tau];
+static TRANSLATIONAL: [Q; 3] = [Q::SRel, Q::VRel, Q::F];
+static ROTATIONAL_NAMES: [&str; 3] = Q::names(ROTATIONAL);
+static TRANSLATIONAL_NAMES: [&str; 3] = Q::names(TRANSLATIONAL);
+
+/// The linear law of `Spring`, `Damper`, `SpringDamper`.
+#[derive(Clone, Debug)]
+pub struct SpringDamperLaw {
     domain: Domain,
-    flanges: [FlangeId; 2],
-    rel: Row,
     /// A pure damper has c = 0 and reads no state.
     law: LinearLaw,
-    x_start: f64,
     /// A pure damper owns no twist state.
     has_spring: bool,
 }
+
+pub type SpringDamper = Compliant<SpringDamperLaw>;
 
 pub fn parse(
     dom: Option<Domain>,
@@ -84,88 +111,70 @@ pub fn parse(
     let x_start = item.f64_or(xk, 0.0)?;
     item.finish(&["type", "name"])?;
     let flanges = two_flanges(net, &item.name, domain);
-    Ok(Some(Box::new(SpringDamper {
-        name: item.name.clone(),
+    let law = SpringDamperLaw {
         domain,
-        flanges,
-        rel: Row::default(),
         law: LinearLaw { c, d, x0 },
-        x_start,
         has_spring,
-    })))
+    };
+    Ok(Some(Box::new(SpringDamper::between(
+        item.name.clone(),
+        flanges,
+        law,
+        x_start,
+    ))))
 }
 
-impl SpringDamper {
+impl SpringDamperLaw {
+    /// The outputs: twist, rate and torque; a pure damper's twist is integrated instead.
+    fn outputs(&self) -> (&'static [Q], &'static [&'static str]) {
+        let (qs, names) = match self.domain {
+            Domain::Rotational => (&ROTATIONAL, &ROTATIONAL_NAMES),
+            Domain::Translational => (&TRANSLATIONAL, &TRANSLATIONAL_NAMES),
+        };
+        let first = usize::from(!self.has_spring);
+        (&qs[first..], &names[first..])
+    }
+}
+
+impl TorqueLaw for SpringDamperLaw {
+    fn has_twist(&self) -> bool {
+        self.has_spring
+    }
     fn tau(&self, x: &[f64], w: f64) -> f64 {
         let twist = if self.has_spring { x[0] } else { self.law.x0 };
-        self.law.tau(twist, w)
+        self.law.torque(twist, w)
     }
-}
-
-impl Element for SpringDamper {
-    fn clone_box(&self) -> Box<dyn Element> {
-        Box::new(self.clone())
-    }
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn bind(&mut self, net: &Network) {
-        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
-    }
-    fn n_states(&self) -> usize {
-        usize::from(self.has_spring)
-    }
-    fn init_states(&self, x: &mut [f64]) {
+    fn stored(&self, x: &[f64]) -> f64 {
         if self.has_spring {
-            x[0] = self.x_start;
-        }
-    }
-    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
-        let w = self.rel.dot(c.u);
-        if self.has_spring {
-            dx[0] = w;
-        }
-        self.rel.add_force(-self.tau(x, w), f);
-    }
-    fn stored_energy(&self, x: &[f64]) -> f64 {
-        if self.has_spring {
-            self.law.stored(x[0])
+            self.law.stored(x)
         } else {
             0.0
         }
     }
-    fn power(&self, c: &Ctx, _x: &[f64]) -> Power {
-        let w = self.rel.dot(c.u);
-        Power {
-            dissipated: self.law.dissipated(w),
-            source: 0.0,
-        }
+    fn dissipated(&self, x: &[f64], w: f64) -> f64 {
+        self.law.dissipated(x, w)
     }
+}
+
+impl Family for SpringDamperLaw {
     fn quantities(&self) -> &'static [&'static str] {
-        match (self.domain, self.has_spring) {
-            (Domain::Rotational, true) => &["phi_rel", "w_rel", "tau"],
-            (Domain::Rotational, false) => &["w_rel", "tau"],
-            (Domain::Translational, true) => &["s_rel", "v_rel", "f"],
-            (Domain::Translational, false) => &["v_rel", "f"],
+        self.outputs().1
+    }
+    fn quantity(&self, q: usize) -> Quantity {
+        match self.outputs().0[q] {
+            Q::PhiRel | Q::SRel => Quantity::Twist,
+            Q::WRel | Q::VRel => Quantity::Rate,
+            Q::Tau | Q::F => Quantity::Torque,
         }
     }
     fn output_needs_rhs(&self, _q: usize) -> bool {
         false // twist, relative speed and torque are functions of the state
     }
-    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        let w = self.rel.dot(c.u);
-        let q = if self.has_spring { q } else { q + 1 };
-        match q {
-            0 => x[0],
-            1 => w,
-            _ => self.tau(x, w),
-        }
-    }
-    fn integrated(&self, q: &str) -> Option<(Row, f64)> {
-        let want = match self.domain {
-            Domain::Rotational => "phi_rel",
-            Domain::Translational => "s_rel",
+    fn integrated_twist(&self) -> Option<&'static str> {
+        let twist = match self.domain {
+            Domain::Rotational => Q::PhiRel,
+            Domain::Translational => Q::SRel,
         };
-        (!self.has_spring && q == want).then(|| (self.rel.clone(), self.x_start))
+        (!self.has_spring).then_some(twist.name())
     }
 }

@@ -14,86 +14,55 @@
 //! Outputs are named `<clutch>.damper.<quantity>`; the hub starts at flange_b's speed (untwisted
 //! damper at rest relative to the turbine), unless a body speed given elsewhere decides.
 
+use super::compliant::{Compliant, Family, Quantity, TorqueLaw};
 use super::spring_damper::LinearLaw;
-use super::{Ctx, Element, Power};
-use crate::network::{FlangeId, Network, Row};
+use crate::network::FlangeId;
 
-#[derive(Clone)]
-pub struct TorsionalDamper {
-    /// `<clutch>.damper`.
-    name: String,
-    /// [hub, flange_b].
-    flanges: [FlangeId; 2],
-    rel: Row,
-    hub: Row,
-    law: LinearLaw,
-    phi_start: f64,
+crate::quantities! {
+    pub enum Q { PhiRel = "phi_rel", WRel = "w_rel", Tau = "tau", WHub = "w_hub" }
 }
+
+/// The damper's spring-damper between the hub (flange_a) and the clutch's flange_b.
+#[derive(Clone, Debug)]
+pub struct HubDamper(LinearLaw);
+
+pub type TorsionalDamper = Compliant<HubDamper>;
 
 impl TorsionalDamper {
+    /// The damper `<clutch>.damper` between the `hub` and the clutch's flange `b`: stiffness
+    /// `c`, damping `d`, start twist `phi_start`.
     pub fn new(clutch: &str, hub: FlangeId, b: FlangeId, c: f64, d: f64, phi_start: f64) -> Self {
-        TorsionalDamper {
-            name: format!("{clutch}.damper"),
-            flanges: [hub, b],
-            rel: Row::default(),
-            hub: Row::default(),
-            law: LinearLaw { c, d, x0: 0.0 },
-            phi_start,
-        }
-    }
-
-    #[inline]
-    fn tau(&self, x: &[f64], w: f64) -> f64 {
-        self.law.tau(x[0], w)
+        let law = HubDamper(LinearLaw { c, d, x0: 0.0 });
+        Compliant::between(format!("{clutch}.damper"), [hub, b], law, phi_start)
     }
 }
 
-impl Element for TorsionalDamper {
-    fn clone_box(&self) -> Box<dyn Element> {
-        Box::new(self.clone())
+impl TorqueLaw for HubDamper {
+    #[inline]
+    fn tau(&self, x: &[f64], w: f64) -> f64 {
+        self.0.tau(x, w)
     }
-    fn name(&self) -> &str {
-        &self.name
+    fn stored(&self, x: &[f64]) -> f64 {
+        self.0.stored(x)
     }
-    fn bind(&mut self, net: &Network) {
-        self.rel = net.relative_row(self.flanges[0], self.flanges[1]);
-        self.hub = net.row(self.flanges[0]);
+    fn dissipated(&self, x: &[f64], w: f64) -> f64 {
+        self.0.dissipated(x, w)
     }
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn init_states(&self, x: &mut [f64]) {
-        x[0] = self.phi_start;
-    }
-    fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
-        let w = self.rel.dot(c.u);
-        dx[0] = w;
-        self.rel.add_force(-self.tau(x, w), f);
-    }
-    fn stored_energy(&self, x: &[f64]) -> f64 {
-        self.law.stored(x[0])
-    }
-    fn power(&self, c: &Ctx, _x: &[f64]) -> Power {
-        let w = self.rel.dot(c.u);
-        Power {
-            dissipated: self.law.dissipated(w),
-            source: 0.0,
-        }
-    }
+}
+
+impl Family for HubDamper {
     fn quantities(&self) -> &'static [&'static str] {
-        &["phi_rel", "w_rel", "tau", "w_hub"]
+        Q::NAMES
     }
-    fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
-        let w = self.rel.dot(c.u);
-        match q {
-            0 => x[0],
-            1 => w,
-            2 => self.tau(x, w),
-            _ => self.hub.dot(c.u),
+    fn quantity(&self, q: usize) -> Quantity {
+        match Q::ALL[q] {
+            Q::PhiRel => Quantity::Twist,
+            Q::WRel => Quantity::Rate,
+            Q::Tau => Quantity::Torque,
+            Q::WHub => Quantity::SpeedA,
         }
     }
-    fn initial_speed(&self) -> Option<(Row, f64, bool)> {
-        // w_hub - w_b = 0 unless given speeds decide otherwise
-        Some((self.rel.clone(), 0.0, false))
+    fn starts_together(&self) -> bool {
+        true
     }
 }
