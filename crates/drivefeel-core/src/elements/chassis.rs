@@ -57,33 +57,36 @@ const CORNERS: [&str; 4] = ["fl", "fr", "rl", "rr"];
 const WHEELS: [&str; 4] = ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"];
 const HUBS: [&str; 4] = ["hub_fl", "hub_fr", "hub_rl", "hub_rr"];
 
-const QUANTITIES: [&str; 25] = [
-    "v",
-    "v_kmh",
-    "x",
-    "a",
-    "pitch_angle",
-    "z",
-    "roll_angle",
-    "Fz_fl",
-    "Fz_fr",
-    "Fz_rl",
-    "Fz_rr",
-    "Fx_fl",
-    "Fx_fr",
-    "Fx_rl",
-    "Fx_rr",
-    "kappa_fl",
-    "kappa_fr",
-    "kappa_rl",
-    "kappa_rr",
-    "Fz_front",
-    "Fz_rear",
-    "w_fl",
-    "w_fr",
-    "w_rl",
-    "w_rr",
-];
+// Each per-corner group follows the order of CORNERS, the axle loads front then rear.
+crate::quantities! {
+    pub enum Q {
+        V = "v",
+        VKmh = "v_kmh",
+        X = "x",
+        A = "a",
+        PitchAngle = "pitch_angle",
+        Z = "z",
+        RollAngle = "roll_angle",
+        FzFl = "Fz_fl",
+        FzFr = "Fz_fr",
+        FzRl = "Fz_rl",
+        FzRr = "Fz_rr",
+        FxFl = "Fx_fl",
+        FxFr = "Fx_fr",
+        FxRl = "Fx_rl",
+        FxRr = "Fx_rr",
+        KappaFl = "kappa_fl",
+        KappaFr = "kappa_fr",
+        KappaRl = "kappa_rl",
+        KappaRr = "kappa_rr",
+        FzFront = "Fz_front",
+        FzRear = "Fz_rear",
+        WFl = "w_fl",
+        WFr = "w_fr",
+        WRl = "w_rl",
+        WRr = "w_rr",
+    }
+}
 
 // state layout
 const SX: usize = 0;
@@ -552,7 +555,7 @@ impl Element for Chassis {
         Power { dissipated, source }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        &QUANTITIES
+        Q::NAMES
     }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
         // the body rates and the grade only for the quantities that need them (an output row
@@ -560,26 +563,29 @@ impl Element for Chassis {
         let at = || (self.body_rates(c.u), self.grade(c.sig).1);
         let fz =
             |(body, cos_g): &([f64; 4], f64), i: usize| self.load(i, body, x, *cos_g).2.max(0.0);
-        match q {
-            0 => self.rows[BODY].dot(c.u),
-            1 => self.rows[BODY].dot(c.u) * 3.6,
-            2 => x[SX],
-            3 => self.rows[BODY].dot(c.ud),
-            4 => x[STH],
-            5 => x[SZ],
-            6 => x[SPH],
-            7..=10 => fz(&at(), q - 7),
-            11..=14 => {
+        let quantity = Q::ALL[q];
+        // the corner (axle) of a per-corner (per-axle) quantity, whose group starts at `first`
+        let corner = |first: Q| quantity as usize - first as usize;
+        match quantity {
+            Q::V => self.rows[BODY].dot(c.u),
+            Q::VKmh => self.rows[BODY].dot(c.u) * 3.6,
+            Q::X => x[SX],
+            Q::A => self.rows[BODY].dot(c.ud),
+            Q::PitchAngle => x[STH],
+            Q::Z => x[SZ],
+            Q::RollAngle => x[SPH],
+            Q::FzFl | Q::FzFr | Q::FzRl | Q::FzRr => fz(&at(), corner(Q::FzFl)),
+            Q::FxFl | Q::FxFr | Q::FxRl | Q::FxRr => {
                 // the corner's load and tyre only (as `corners` computes them)
-                let i = q - 11;
+                let i = corner(Q::FxFl);
                 self.p.tyres[i].fx(x[SKAPPA + i], fz(&at(), i))
             }
-            15..=18 => x[SKAPPA + q - 15],
-            19 | 20 => {
-                let (a, i) = (at(), 2 * (q - 19));
+            Q::KappaFl | Q::KappaFr | Q::KappaRl | Q::KappaRr => x[SKAPPA + corner(Q::KappaFl)],
+            Q::FzFront | Q::FzRear => {
+                let (a, i) = (at(), 2 * corner(Q::FzFront));
                 fz(&a, i) + fz(&a, i + 1)
             }
-            _ => self.rows[WHEEL0 + q - 21].dot(c.u),
+            Q::WFl | Q::WFr | Q::WRl | Q::WRr => self.rows[WHEEL0 + corner(Q::WFl)].dot(c.u),
         }
     }
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {

@@ -76,7 +76,7 @@ impl Element for Passive {
     fn bind(&mut self, _net: &Network) {}
     fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
     fn quantities(&self) -> &'static [&'static str] {
-        &[]
+        &[] // a constraint has no outputs of its own, so `output` is never asked
     }
     fn output(&self, _q: usize, _c: &Ctx, _x: &[f64]) -> f64 {
         0.0

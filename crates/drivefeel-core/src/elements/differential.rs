@@ -15,11 +15,22 @@
 //! reference of the speed outputs (ground when unconnected). Both output flanges must be
 //! connected: a side left open would spin freely and transmit nothing.
 
-use super::planetary::GearSet;
+use super::planetary::{GearSet, Member, Members};
 use super::Element;
 use crate::error::Result;
 use crate::network::{Domain, NetBuilder};
 use crate::spec::Item;
+
+const OPEN: [Member; 3] = [Member::Carrier, Member::SideA, Member::SideB];
+const CENTRE: [Member; 3] = [Member::Carrier, Member::Front, Member::Rear];
+static OPEN_MEMBERS: Members = Members {
+    list: &OPEN,
+    names: &Member::names(OPEN),
+};
+static CENTRE_MEMBERS: Members = Members {
+    list: &CENTRE,
+    names: &Member::names(CENTRE),
+};
 
 pub fn parse(
     dom: Option<Domain>,
@@ -30,21 +41,13 @@ pub fn parse(
     if dom == Some(Domain::Translational) {
         return Ok(None);
     }
-    let (split, members, quantities): (f64, [&str; 3], &'static [&'static str]) = match base {
-        "Differential" => (
-            0.5,
-            ["carrier", "side_a", "side_b"],
-            &["w_carrier", "w_side_a", "w_side_b"],
-        ),
-        "CentreDifferential" => (
-            torque_split(item)?,
-            ["carrier", "front", "rear"],
-            &["w_carrier", "w_front", "w_rear"],
-        ),
+    let (split, members) = match base {
+        "Differential" => (0.5, &OPEN_MEMBERS),
+        "CentreDifferential" => (torque_split(item)?, &CENTRE_MEMBERS),
         _ => return Ok(None),
     };
     item.finish(&["type", "name"])?;
-    let set = GearSet::declare(item, net, &members, quantities);
+    let set = GearSet::declare(item, net, members);
     let (c, f, r) = (set.member(0), set.member(1), set.member(2));
     for side in [f, r] {
         net.require_connection(

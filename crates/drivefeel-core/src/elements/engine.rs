@@ -34,6 +34,17 @@ use crate::table::Table1D;
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
 
+crate::quantities! {
+    pub enum Q {
+        W = "w",
+        Rpm = "rpm",
+        Tau = "tau",
+        TauDemand = "tau_demand",
+        Pedal = "pedal",
+        Power = "power",
+    }
+}
+
 /// The names of the built-in engines.
 pub const PRESETS: &[&str] = &["I4_2.0T", "V6_3.0"];
 
@@ -525,20 +536,20 @@ impl Element for Engine {
         }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        &["w", "rpm", "tau", "tau_demand", "pedal", "power"]
+        Q::NAMES
     }
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64 {
         let w = self.rel.dot(c.u);
         let p = self.pedal(c);
         let dem = self.demand(w, p, x[1]);
         let tau = self.torque(x, &dem);
-        match q {
-            0 => w,
-            1 => w / RPM,
-            2 => tau,
-            3 => dem.tau_d,
-            4 => p,
-            _ => tau * w,
+        match Q::ALL[q] {
+            Q::W => w,
+            Q::Rpm => w / RPM,
+            Q::Tau => tau,
+            Q::TauDemand => dem.tau_d,
+            Q::Pedal => p,
+            Q::Power => tau * w,
         }
     }
     fn initial_speed(&self) -> Option<(Row, f64, bool)> {

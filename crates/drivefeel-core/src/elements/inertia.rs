@@ -7,6 +7,13 @@ use crate::error::Result;
 use crate::network::{Domain, FlangeId, NetBuilder, Network, Row};
 use crate::spec::Item;
 
+crate::quantities! { pub enum Q { W = "w", V = "v", A = "a" } }
+
+static ROTATIONAL: [Q; 2] = [Q::W, Q::A];
+static TRANSLATIONAL: [Q; 2] = [Q::V, Q::A];
+static ROTATIONAL_NAMES: [&str; 2] = Q::names(ROTATIONAL);
+static TRANSLATIONAL_NAMES: [&str; 2] = Q::names(TRANSLATIONAL);
+
 #[derive(Clone)]
 pub struct Body {
     name: String,
@@ -49,6 +56,16 @@ pub fn parse(
     })))
 }
 
+impl Body {
+    /// The outputs: speed and acceleration.
+    fn outputs(&self) -> (&'static [Q], &'static [&'static str]) {
+        match self.domain {
+            Domain::Rotational => (&ROTATIONAL, &ROTATIONAL_NAMES),
+            Domain::Translational => (&TRANSLATIONAL, &TRANSLATIONAL_NAMES),
+        }
+    }
+}
+
 impl Element for Body {
     fn clone_box(&self) -> Box<dyn Element> {
         Box::new(self.clone())
@@ -61,18 +78,15 @@ impl Element for Body {
     }
     fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
     fn quantities(&self) -> &'static [&'static str] {
-        match self.domain {
-            Domain::Rotational => &["w", "a"],
-            Domain::Translational => &["v", "a"],
-        }
+        self.outputs().1
     }
     fn output_needs_rhs(&self, q: usize) -> bool {
-        q == 1 // "a"
+        self.outputs().0[q] == Q::A
     }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
-        match q {
-            0 => self.row.dot(c.u),
-            _ => self.row.dot(c.ud),
+        match self.outputs().0[q] {
+            Q::W | Q::V => self.row.dot(c.u),
+            Q::A => self.row.dot(c.ud),
         }
     }
     fn integrated(&self, q: &str) -> Option<(Row, f64)> {

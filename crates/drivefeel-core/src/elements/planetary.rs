@@ -28,36 +28,73 @@ use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::spec::Item;
 
-/// Members of a coaxial gear set and its support; outputs are member speeds relative to the
-/// support. Shared with the differentials.
+// The speed `w_<member>` of each gear-set member (flange `<member>`) relative to the support.
+crate::quantities! {
+    pub enum Member {
+        Sun = "w_sun",
+        Carrier = "w_carrier",
+        Ring = "w_ring",
+        Sun1 = "w_sun1",
+        Sun2 = "w_sun2",
+        SideA = "w_side_a",
+        SideB = "w_side_b",
+        Front = "w_front",
+        Rear = "w_rear",
+    }
+}
+
+impl Member {
+    /// The member's flange: its speed's name without `w_`.
+    fn flange(self) -> &'static str {
+        let name = self.name();
+        name.strip_prefix("w_").unwrap_or(name)
+    }
+}
+
+/// The members of a kind of gear set, in order, and their outputs' names.
+pub struct Members {
+    pub list: &'static [Member],
+    pub names: &'static [&'static str],
+}
+
+const SIMPLE: [Member; 3] = [Member::Sun, Member::Carrier, Member::Ring];
+const RAVIGNEAUX: [Member; 4] = [Member::Sun1, Member::Sun2, Member::Carrier, Member::Ring];
+static SIMPLE_MEMBERS: Members = Members {
+    list: &SIMPLE,
+    names: &Member::names(SIMPLE),
+};
+static RAVIGNEAUX_MEMBERS: Members = Members {
+    list: &RAVIGNEAUX,
+    names: &Member::names(RAVIGNEAUX),
+};
+
+/// Members of a coaxial gear set and its support; output `q` is the speed of member
+/// `members.list[q]` relative to the support. Shared with the differentials.
 #[derive(Clone)]
 pub struct GearSet {
     name: String,
     /// Member flanges, then the support as the last entry.
     flanges: Vec<FlangeId>,
+    /// Speeds of the members relative to the support, in the members' order.
     rows: Vec<Row>,
-    quantities: &'static [&'static str],
+    members: &'static Members,
 }
 
 impl GearSet {
-    /// Declare `members` (output `w_<member>` each) and a `support` flange on `net`.
-    pub fn declare(
-        item: &Item,
-        net: &mut NetBuilder,
-        members: &[&str],
-        quantities: &'static [&'static str],
-    ) -> GearSet {
+    /// Declare the `members` and a `support` flange on `net`.
+    pub fn declare(item: &Item, net: &mut NetBuilder, members: &'static Members) -> GearSet {
         let d = Domain::Rotational;
         let mut flanges: Vec<FlangeId> = members
+            .list
             .iter()
-            .map(|m| net.flange(&item.name, m, d, FlangeKind::Normal))
+            .map(|m| net.flange(&item.name, m.flange(), d, FlangeKind::Normal))
             .collect();
         flanges.push(net.flange(&item.name, "support", d, FlangeKind::Support));
         GearSet {
             name: item.name.clone(),
             flanges,
             rows: vec![],
-            quantities,
+            members,
         }
     }
 
@@ -83,9 +120,10 @@ impl Element for GearSet {
     }
     fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
     fn quantities(&self) -> &'static [&'static str] {
-        self.quantities
+        self.members.names
     }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
+        // every output is a member's speed: rows follow `members.list`
         self.rows[q].dot(c.u)
     }
 }
@@ -169,12 +207,7 @@ fn planetary(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
     ring_larger(item, z_r, z_s, "z_sun")?;
     assembly(item, &[(z_s + z_r, "z_sun + z_ring")])?;
     item.finish(&["type", "name"])?;
-    let set = GearSet::declare(
-        item,
-        net,
-        &["sun", "carrier", "ring"],
-        &["w_sun", "w_carrier", "w_ring"],
-    );
+    let set = GearSet::declare(item, net, &SIMPLE_MEMBERS);
     let (s, c, r) = (set.member(0), set.member(1), set.member(2));
     // z_s (w_s - w_c) + z_r (w_r - w_c) = 0
     net.constrain(vec![(s, z_s), (r, z_r), (c, -(z_s + z_r))]);
@@ -199,12 +232,7 @@ fn ravigneaux(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
         ],
     )?;
     item.finish(&["type", "name"])?;
-    let set = GearSet::declare(
-        item,
-        net,
-        &["sun1", "sun2", "carrier", "ring"],
-        &["w_sun1", "w_sun2", "w_carrier", "w_ring"],
-    );
+    let set = GearSet::declare(item, net, &RAVIGNEAUX_MEMBERS);
     let (s1, s2, c, r) = (set.member(0), set.member(1), set.member(2), set.member(3));
     // z_s2 (w_s2 - w_c) + z_r (w_r - w_c) = 0: one external and one internal mesh
     net.constrain(vec![(s2, z_s2), (r, z_r), (c, -(z_s2 + z_r))]);

@@ -15,6 +15,13 @@ use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::{Input, Signals};
 use crate::spec::Item;
 
+crate::quantities! { pub enum Q { Tau = "tau", W = "w", F = "f", V = "v" } }
+
+static ROTATIONAL: [Q; 2] = [Q::Tau, Q::W];
+static TRANSLATIONAL: [Q; 2] = [Q::F, Q::V];
+static ROTATIONAL_NAMES: [&str; 2] = Q::names(ROTATIONAL);
+static TRANSLATIONAL_NAMES: [&str; 2] = Q::names(TRANSLATIONAL);
+
 #[derive(Clone, Copy)]
 enum Law {
     Given(Input),
@@ -103,6 +110,14 @@ pub fn parse(
 }
 
 impl Source {
+    /// The outputs: torque (force) and speed.
+    fn outputs(&self) -> (&'static [Q], &'static [&'static str]) {
+        match self.domain {
+            Domain::Rotational => (&ROTATIONAL, &ROTATIONAL_NAMES),
+            Domain::Translational => (&TRANSLATIONAL, &TRANSLATIONAL_NAMES),
+        }
+    }
+
     fn tau(&self, c: &Ctx) -> (f64, f64) {
         let w = self.rel.dot(c.u);
         let tau = match self.law {
@@ -158,17 +173,13 @@ impl Element for Source {
         }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        match self.domain {
-            Domain::Rotational => &["tau", "w"],
-            Domain::Translational => &["f", "v"],
-        }
+        self.outputs().1
     }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
         let (tau, w) = self.tau(c);
-        if q == 0 {
-            tau
-        } else {
-            w
+        match self.outputs().0[q] {
+            Q::Tau | Q::F => tau,
+            Q::W | Q::V => w,
         }
     }
 }

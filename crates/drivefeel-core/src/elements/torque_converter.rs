@@ -55,6 +55,20 @@ pub struct TorqueConverter {
 /// Keys of the steady model (accepted and ignored by the dynamic one).
 const STEADY_KEYS: &[&str] = &["SR", "TR", "K", "K_unit", "capacity", "MP2000"];
 
+crate::quantities! {
+    pub enum Q {
+        WImpeller = "w_impeller",
+        WTurbine = "w_turbine",
+        Sr = "SR",
+        TauImpeller = "tau_impeller",
+        TauTurbine = "tau_turbine",
+        Tr = "TR",
+        PLoss = "P_loss",
+        WStator = "w_stator",
+        TauStator = "tau_stator",
+    }
+}
+
 pub fn parse(
     dom: Option<crate::network::Domain>,
     base: &str,
@@ -350,25 +364,15 @@ impl Element for TorqueConverter {
         }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        &[
-            "w_impeller",
-            "w_turbine",
-            "SR",
-            "tau_impeller",
-            "tau_turbine",
-            "TR",
-            "P_loss",
-            "w_stator",
-            "tau_stator",
-        ]
+        Q::NAMES
     }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
         let (wp, wt) = self.speeds(c.u);
         let (tau_p, tau_t) = self.torques(wp, wt);
-        match q {
-            0 => wp,
-            1 => wt,
-            2 => {
+        match Q::ALL[q] {
+            Q::WImpeller => wp,
+            Q::WTurbine => wt,
+            Q::Sr => {
                 if wp == 0.0 {
                     f64::NAN
                 } else {
@@ -376,19 +380,19 @@ impl Element for TorqueConverter {
                 }
             }
             // torque absorbed by the impeller and delivered to the turbine
-            3 => -tau_p,
-            4 => tau_t,
-            5 => {
+            Q::TauImpeller => -tau_p,
+            Q::TauTurbine => tau_t,
+            Q::Tr => {
                 if tau_p == 0.0 {
                     f64::NAN
                 } else {
                     -tau_t / tau_p
                 }
             }
-            6 => -(tau_p * wp + tau_t * wt),
-            7 => self.rs.dot(c.u),
+            Q::PLoss => -(tau_p * wp + tau_t * wt),
+            Q::WStator => self.rs.dot(c.u),
             // the reaction Tt - Tp the housing (the stator's support) takes
-            _ => tau_t + tau_p,
+            Q::TauStator => tau_t + tau_p,
         }
     }
 }

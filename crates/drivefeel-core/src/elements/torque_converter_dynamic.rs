@@ -83,6 +83,28 @@ const Q_START: &str = "Q_start";
 /// Element order in the arrays: impeller, turbine, stator.
 const NAMES: [&str; 3] = ["impeller", "turbine", "stator"];
 
+// `Flow` is the torus volume flow Q, `L` the angular momentum of the elements and their fluid.
+crate::quantities! {
+    pub enum Q {
+        WImpeller = "w_impeller",
+        WTurbine = "w_turbine",
+        Sr = "SR",
+        TauImpeller = "tau_impeller",
+        TauTurbine = "tau_turbine",
+        Tr = "TR",
+        PLoss = "P_loss",
+        WStator = "w_stator",
+        TauStator = "tau_stator",
+        Flow = "Q",
+        L = "L",
+        DLDt = "dL_dt",
+        AImpeller = "a_impeller",
+        ATurbine = "a_turbine",
+        AStator = "a_stator",
+        DFlowDt = "dQ_dt",
+    }
+}
+
 #[derive(Clone)]
 pub struct DynamicConverter {
     name: String,
@@ -663,24 +685,7 @@ impl Element for DynamicConverter {
         }
     }
     fn quantities(&self) -> &'static [&'static str] {
-        &[
-            "w_impeller",
-            "w_turbine",
-            "SR",
-            "tau_impeller",
-            "tau_turbine",
-            "TR",
-            "P_loss",
-            "w_stator",
-            "tau_stator",
-            "Q",
-            "L",
-            "dL_dt",
-            "a_impeller",
-            "a_turbine",
-            "a_stator",
-            "dQ_dt",
-        ]
+        Q::NAMES
     }
     fn output(&self, q: usize, c: &Ctx, _x: &[f64]) -> f64 {
         let x = self.state(c.u);
@@ -690,25 +695,27 @@ impl Element for DynamicConverter {
         let tau_t = -self.hydro(1, &f, xd[3]);
         let ratio = |a: f64, b: f64| if b == 0.0 { f64::NAN } else { a / b };
         let sum_s: f64 = self.p.s.iter().sum();
-        match q {
-            0 => x[0],
-            1 => x[1],
-            2 => ratio(x[1], x[0]),
+        match Q::ALL[q] {
+            Q::WImpeller => x[0],
+            Q::WTurbine => x[1],
+            Q::Sr => ratio(x[1], x[0]),
             // absorbed by the impeller, delivered to the turbine, taken by the stator
-            3 => tau_p,
-            4 => tau_t,
-            5 => ratio(tau_t, tau_p),
-            6 => x[3] * f.p_loss,
-            7 => x[2],
-            8 => self.hydro(2, &f, xd[3]),
-            9 => x[3],
+            Q::TauImpeller => tau_p,
+            Q::TauTurbine => tau_t,
+            Q::Tr => ratio(tau_t, tau_p),
+            Q::PLoss => x[3] * f.p_loss,
+            Q::WStator => x[2],
+            Q::TauStator => self.hydro(2, &f, xd[3]),
+            Q::Flow => x[3],
             // angular momentum of the elements and their fluid, and its rate
-            10 => (0..3).map(|k| self.p.j[k] * x[k]).sum::<f64>() + self.p.rho * x[3] * sum_s,
-            11 => (0..3).map(|k| self.p.j[k] * xd[k]).sum::<f64>() + self.p.rho * xd[3] * sum_s,
-            12 => xd[0],
-            13 => xd[1],
-            14 => xd[2],
-            _ => xd[3],
+            Q::L => (0..3).map(|k| self.p.j[k] * x[k]).sum::<f64>() + self.p.rho * x[3] * sum_s,
+            Q::DLDt => {
+                (0..3).map(|k| self.p.j[k] * xd[k]).sum::<f64>() + self.p.rho * xd[3] * sum_s
+            }
+            Q::AImpeller => xd[0],
+            Q::ATurbine => xd[1],
+            Q::AStator => xd[2],
+            Q::DFlowDt => xd[3],
         }
     }
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {
