@@ -1,4 +1,6 @@
-//! `ElastoBacklash` (MSL semantics, msl_cases.md §3.5): a spring-damper with a total gap `b`.
+//! `ElastoBacklash` (MSL semantics, msl_cases.md §3.5): a spring-damper with a total gap `b`
+//! (rad), a law of the compliant element (`compliant.rs`: `+tau` on flange_a, `-tau` on
+//! flange_b, `d phi_rel/dt = w_rel`). `c` in N m/rad, `d` in N m s/rad, `tau` in N m.
 //!
 //! With `x = phi_rel - phi_rel0`, half-gap `h = b/2`, `w = w_rel`:
 //! - in the gap (`|x| <= h`): `tau = 0`;

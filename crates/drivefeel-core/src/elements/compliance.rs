@@ -2,7 +2,8 @@
 //!
 //! A law maps the part's twist `x = phi_b - phi_a` (a state of the part, `dx/dt = w`) and its
 //! relative speed `w = w_b - w_a` to the torque `tau` it transmits (`+tau` on the a side,
-//! `-tau` on the b side, as `Spring`). Five laws, chosen by `model`:
+//! `-tau` on the b side, as `Spring`): a [`TorqueLaw`] on the part's [`Link`]. Units SI: twist
+//! rad, torque N m, `c` and `h` N m/rad, `d` N m s/rad. Five laws, chosen by `model`:
 //!
 //! - `rigid`: no compliance; the shaft merges the part's two nodes (no state, no torque law).
 //! - `linear`: `tau = c x + d w`; stored `c x^2/2`, dissipated `d w^2`.

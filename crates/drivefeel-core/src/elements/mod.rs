@@ -84,11 +84,15 @@ pub trait Element: Send + Sync {
     fn power(&self, _c: &Ctx, _x: &[f64]) -> Power {
         Power::default()
     }
-    /// Output quantities computed on demand (`<name>.<quantity>`); the first ones are the
-    /// defaults when a model lists no outputs.
+    /// Output quantities computed on demand (`<name>.<quantity>`), all of them the defaults
+    /// when a model lists no outputs: the names of the family's quantity enum
+    /// ([`crate::quantities!`], `Q::NAMES`) or of the subset of it the element offers.
     fn quantities(&self) -> &'static [&'static str];
+    /// Output `q`, an index into [`Element::quantities`]: the family decodes it through its
+    /// enum (`Q::ALL[q]`, or the subset's list) and matches on the variants.
     fn output(&self, q: usize, c: &Ctx, x: &[f64]) -> f64;
-    /// Whether output `q` needs the accelerations `c.ud` (the whole rhs at an output row).
+    /// Whether output `q` (decoded as in [`Element::output`]) needs the accelerations `c.ud`
+    /// (the whole rhs at an output row).
     fn output_needs_rhs(&self, _q: usize) -> bool {
         true
     }

@@ -1,6 +1,8 @@
 //! Powertrain mounts (`PowertrainMount`): the engine-and-gearbox rigid body's rotation about
-//! the crank axis, on elastomeric mounts (linear stiffness and damping) to the body.
-//! Equations and data: `docs/engine.md`.
+//! the crank axis, on elastomeric mounts (linear stiffness and damping) to the body; the
+//! linear law of `spring_damper.rs` on the compliant element (`compliant.rs`) with flange_a =
+//! `body`, flange_b = `block`. Equations and data: `docs/engine.md`. Units SI: `theta` rad,
+//! `tau` N m, `c_rot` N m/rad, `d_rot` N m s/rad; rows `k` N/m, `c` N s/m, `l` m.
 //!
 //! Flanges `block` (the powertrain body; its roll inertia `J` about the crank axis is added on
 //! it; the engine's `support` and the gearbox housing connect here) and `body` (the vehicle

@@ -1,7 +1,9 @@
 //! `Shaft`: an aggregated shaft (source paper §2.4, PTDynamics): a central tube with a joint
 //! at each end (CV or cardan), treated as one element between its two end flanges.
 //!
-//! Three parts in series, each with its own compliance law (`compliance.rs`):
+//! Three parts in series, each with its own compliance law (`compliance.rs`) on a link of the
+//! compliant element (`compliant.rs`: relative row, twist state, `+tau` on the part's a side,
+//! `-tau` on its b side, power):
 //!
 //! ```text
 //! flange_a --[joint_a]-- tube_a --[tube]-- tube_b --[joint_b]-- flange_b

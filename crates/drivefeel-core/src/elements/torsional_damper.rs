@@ -1,6 +1,8 @@
 //! The torsional damper of a lock-up clutch (`LockupClutch` with `damper = { c, d, J }`;
 //! docs/friction.md "LockupClutch"): a hub of inertia `J` between the clutch and the clutch's
-//! `flange_b`, joined to `flange_b` by a linear spring-damper.
+//! `flange_b`, joined to `flange_b` by a linear spring-damper: the linear law of
+//! `spring_damper.rs` on the compliant element (`compliant.rs`), the hub as its flange_a.
+//! Units SI: `c` N m/rad, `d` N m s/rad, `tau` N m.
 //!
 //! The clutch (friction.rs) slips between its `flange_a` and the hub; this element owns the hub
 //! node (an internal flange with the mass `J`) and the spring-damper. With the twist
