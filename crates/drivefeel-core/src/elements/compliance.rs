@@ -169,27 +169,7 @@ pub struct Compliance {
 /// given as well.
 pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Link<Compliance>> {
     let model = item.req_str("model")?;
-    let stiffness = |positive: bool| -> Result<f64> {
-        let c = match (item.opt_f64("c")?, c_geo) {
-            (Some(_), Some(_)) => {
-                return Err(item.err(
-                    Some("c"),
-                    "give either the stiffness c or the tube's geometry (outer_diameter, ...), not both",
-                ))
-            }
-            (Some(c), None) | (None, Some(c)) => c,
-            (None, None) => {
-                return Err(item.missing("c", "parameter 'c' (a number, N m/rad), or the tube's geometry"))
-            }
-        };
-        if positive && c <= 0.0 {
-            return Err(item.err(Some("c"), format!("must be > 0, found {c}")));
-        }
-        if c < 0.0 {
-            return Err(item.err(Some("c"), format!("must be >= 0, found {c}")));
-        }
-        Ok(c)
-    };
+    let stiffness = |positive: bool| stiffness(item, c_geo, positive);
     let damping = || item.non_negative_or("d", 0.0);
     let law = match model.as_str() {
         "rigid" => Law::Rigid,
@@ -217,32 +197,7 @@ pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Link<Compliance>> {
             let d = damping()?;
             Law::Table(TableLaw::new(&rows, d).map_err(|m| item.err(Some("table"), m))?)
         }
-        "plastic" => {
-            let c = stiffness(true)?;
-            let tau_y = item.req_f64("tau_y")?;
-            if tau_y < 0.0 {
-                return Err(item.err(
-                    Some("tau_y"),
-                    format!("yield torque must be >= 0, found {tau_y}"),
-                ));
-            }
-            let h = item.req_f64("h")?;
-            if h < 0.0 {
-                return Err(item.err(
-                    Some("h"),
-                    format!("hardening stiffness must be >= 0, found {h}"),
-                ));
-            }
-            Law::Plastic(PlasticLaw {
-                c,
-                h,
-                tau_y,
-                d: damping()?,
-                flow: Flow::Elastic,
-                hi: tau_y,
-                lo: -tau_y,
-            })
-        }
+        "plastic" => Law::Plastic(plastic(item, stiffness(true)?)?),
         _ => {
             return Err(item.err(
                 Some("model"),
@@ -255,23 +210,78 @@ pub fn parse(item: &Item, c_geo: Option<f64>) -> Result<Link<Compliance>> {
     } else {
         item.f64_or("phi_rel_start", 0.0)?
     };
-    let p_start = if let Law::Plastic(pl) = &law {
-        let p = item.f64_or("phi_p_start", 0.0)?;
-        let xi = pl.xi(x_start, p);
-        if xi.abs() > pl.tau_y {
-            return Err(item.err(
-                Some("phi_rel_start"),
-                format!(
-                    "the start state is outside the elastic range: c (phi_rel_start - phi_p_start) - h phi_p_start = {xi} but |.| must be <= tau_y = {}",
-                    pl.tau_y
-                ),
-            ));
-        }
-        p
-    } else {
-        0.0
+    let p_start = match &law {
+        Law::Plastic(pl) => set_start(item, pl, x_start)?,
+        _ => 0.0,
     };
     Ok(Link::new(Compliance { law, p_start }, x_start))
+}
+
+/// The stiffness `c` (N m/rad), given or from the geometry (`c_geo`); `> 0` if `positive`.
+fn stiffness(item: &Item, c_geo: Option<f64>, positive: bool) -> Result<f64> {
+    let c = match (item.opt_f64("c")?, c_geo) {
+        (Some(_), Some(_)) => return Err(item.err(
+            Some("c"),
+            "give either the stiffness c or the tube's geometry (outer_diameter, ...), not both",
+        )),
+        (Some(c), None) | (None, Some(c)) => c,
+        (None, None) => {
+            return Err(item.missing(
+                "c",
+                "parameter 'c' (a number, N m/rad), or the tube's geometry",
+            ))
+        }
+    };
+    if positive && c <= 0.0 {
+        return Err(item.err(Some("c"), format!("must be > 0, found {c}")));
+    }
+    if c < 0.0 {
+        return Err(item.err(Some("c"), format!("must be >= 0, found {c}")));
+    }
+    Ok(c)
+}
+
+/// The plastic law's yield torque `tau_y`, hardening `h` and damping `d`, virgin and elastic.
+fn plastic(item: &Item, c: f64) -> Result<PlasticLaw> {
+    let tau_y = item.req_f64("tau_y")?;
+    if tau_y < 0.0 {
+        return Err(item.err(
+            Some("tau_y"),
+            format!("yield torque must be >= 0, found {tau_y}"),
+        ));
+    }
+    let h = item.req_f64("h")?;
+    if h < 0.0 {
+        return Err(item.err(
+            Some("h"),
+            format!("hardening stiffness must be >= 0, found {h}"),
+        ));
+    }
+    Ok(PlasticLaw {
+        c,
+        h,
+        tau_y,
+        d: item.non_negative_or("d", 0.0)?,
+        flow: Flow::Elastic,
+        hi: tau_y,
+        lo: -tau_y,
+    })
+}
+
+/// The start set angle `phi_p_start`, which with the start twist must be in the elastic range.
+fn set_start(item: &Item, pl: &PlasticLaw, x_start: f64) -> Result<f64> {
+    let p = item.f64_or("phi_p_start", 0.0)?;
+    let xi = pl.xi(x_start, p);
+    if xi.abs() > pl.tau_y {
+        return Err(item.err(
+            Some("phi_rel_start"),
+            format!(
+                "the start state is outside the elastic range: c (phi_rel_start - phi_p_start) - h phi_p_start = {xi} but |.| must be <= tau_y = {}",
+                pl.tau_y
+            ),
+        ));
+    }
+    Ok(p)
 }
 
 impl Compliance {

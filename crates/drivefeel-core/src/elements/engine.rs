@@ -196,6 +196,44 @@ struct Demand {
     e: f64,
 }
 
+/// The idle governor: `(w_idle, kp, ki, T_aw)`.
+fn idle_governor(item: &Item, d: Option<&EngineData>) -> Result<(f64, f64, f64, f64)> {
+    let w_idle = either_speed(item, "idle_speed", "idle_rpm", d.map(|d| d.idle_speed))?
+        .ok_or_else(|| {
+            item.missing(
+                "idle_speed",
+                "parameter 'idle_speed' (rad/s) or 'idle_rpm' (no preset given)",
+            )
+        })?;
+    if w_idle <= 0.0 {
+        let k = if item.has("idle_rpm") {
+            "idle_rpm"
+        } else {
+            "idle_speed"
+        };
+        return Err(item.err(Some(k), format!("must be > 0, found {w_idle} rad/s")));
+    }
+    let kp = item.non_negative_or("idle_kp", d.map_or(0.0, |d| d.idle_kp))?;
+    let ki = item.non_negative_or("idle_ki", d.map_or(0.0, |d| d.idle_ki))?;
+    let t_aw = item.positive_or("idle_Taw", d.map_or(0.1, |d| d.idle_t_aw))?;
+    Ok((w_idle, kp, ki, t_aw))
+}
+
+/// The speed limiter, if any: `(w_max, band)`.
+fn limiter(item: &Item, d: Option<&EngineData>) -> Result<Option<(f64, f64)>> {
+    let w_max = either_speed(item, "max_speed", "max_rpm", d.and_then(|d| d.max_speed))?;
+    if let Some(w) = w_max.filter(|w| *w <= 0.0) {
+        let k = if item.has("max_rpm") {
+            "max_rpm"
+        } else {
+            "max_speed"
+        };
+        return Err(item.err(Some(k), format!("must be > 0, found {w} rad/s")));
+    }
+    let band = item.positive_or("limiter_band", d.map_or(20.0, |d| d.limiter_band))?;
+    Ok(w_max.map(|w| (w, band)))
+}
+
 pub fn parse(
     dom: Option<Domain>,
     base: &str,
@@ -235,34 +273,8 @@ pub fn parse(
         Some(v) => input(item, "pedal", v, sigs)?,
     };
     let t_lag = item.non_negative_or("T_lag", d.map_or(0.0, |d| d.t_lag))?;
-    let w_idle = either_speed(item, "idle_speed", "idle_rpm", d.map(|d| d.idle_speed))?
-        .ok_or_else(|| {
-            item.missing(
-                "idle_speed",
-                "parameter 'idle_speed' (rad/s) or 'idle_rpm' (no preset given)",
-            )
-        })?;
-    if w_idle <= 0.0 {
-        let k = if item.has("idle_rpm") {
-            "idle_rpm"
-        } else {
-            "idle_speed"
-        };
-        return Err(item.err(Some(k), format!("must be > 0, found {w_idle} rad/s")));
-    }
-    let kp = item.non_negative_or("idle_kp", d.map_or(0.0, |d| d.idle_kp))?;
-    let ki = item.non_negative_or("idle_ki", d.map_or(0.0, |d| d.idle_ki))?;
-    let t_aw = item.positive_or("idle_Taw", d.map_or(0.1, |d| d.idle_t_aw))?;
-    let w_max = either_speed(item, "max_speed", "max_rpm", d.and_then(|d| d.max_speed))?;
-    if let Some(w) = w_max.filter(|w| *w <= 0.0) {
-        let k = if item.has("max_rpm") {
-            "max_rpm"
-        } else {
-            "max_speed"
-        };
-        return Err(item.err(Some(k), format!("must be > 0, found {w} rad/s")));
-    }
-    let band = item.positive_or("limiter_band", d.map_or(20.0, |d| d.limiter_band))?;
+    let (w_idle, kp, ki, t_aw) = idle_governor(item, d)?;
+    let limiter = limiter(item, d)?;
     let w_start_given = item.opt_f64("w_start")?;
     let tau_start = item.opt_f64("tau_start")?;
     item.finish(&["type", "name"])?;
@@ -288,7 +300,7 @@ pub fn parse(
         kp,
         ki,
         t_aw,
-        limiter: w_max.map(|w| (w, band)),
+        limiter,
         w_start: w_start_given.unwrap_or(w_idle),
         w_given: w_start_given.is_some(),
         tau_start,

@@ -326,55 +326,77 @@ pub fn parse(
     let joint_a = side("joint_a", 0)?;
     let joint_b = side("joint_b", 1)?;
     item.finish(&["type", "name"])?;
-    let mut parts = [joint_a, tube, joint_b];
+    let parts = [joint_a, tube, joint_b];
     check_topology(item, &parts)?;
+    let shaft = Shaft::assemble(item, net, parts, w_start);
+    Ok(Some(Box::new(Shaft {
+        plunging,
+        joints,
+        ..shaft
+    })))
+}
 
-    let f = FLANGES.map(|n| net.flange(&item.name, n, Domain::Rotational, FlangeKind::Normal));
-    let (mut off, mut roff) = (0, 0);
-    for (i, p) in parts.iter_mut().enumerate() {
-        if p.is_rigid() {
-            net.rigid(f[i], f[i + 1]);
+impl Shaft {
+    /// Declare the flanges, merge the nodes of rigid parts, lump the inertias on the nodes and
+    /// lay out the parts' states and roots (a fixed-length shaft with CV joints).
+    fn assemble(
+        item: &Item,
+        net: &mut NetBuilder,
+        mut parts: [Part; 3],
+        w_start: Option<f64>,
+    ) -> Shaft {
+        let f = FLANGES.map(|n| net.flange(&item.name, n, Domain::Rotational, FlangeKind::Normal));
+        let (mut off, mut roff) = (0, 0);
+        for (i, p) in parts.iter_mut().enumerate() {
+            if p.is_rigid() {
+                net.rigid(f[i], f[i + 1]);
+            }
+            if p.j > 0.0 {
+                net.add_mass(f[i], p.j / 2.0, &item.name);
+                net.add_mass(f[i + 1], p.j / 2.0, &item.name);
+            }
+            p.off = off;
+            p.roff = roff;
+            off += p.n_states();
+            roff += p.link.law.n_roots();
         }
-        if p.j > 0.0 {
-            net.add_mass(f[i], p.j / 2.0, &item.name);
-            net.add_mass(f[i + 1], p.j / 2.0, &item.name);
+        let main = if !parts[TUBE].is_rigid() {
+            TUBE
+        } else if !parts[JOINT_A].is_rigid() {
+            JOINT_A
+        } else {
+            JOINT_B
+        };
+        Shaft {
+            name: item.name.clone(),
+            flanges: f,
+            quantities: outputs(&parts),
+            parts,
+            n_states: off,
+            n_roots: roff,
+            main,
+            w_start,
+            rows: Default::default(),
+            rel_total: Row::default(),
+            plunging: false,
+            joints: [JointKind::Cv; 2],
         }
-        p.off = off;
-        p.roff = roff;
-        off += p.n_states();
-        roff += p.link.law.n_roots();
     }
+}
+
+/// The outputs: the set angles with a plastic part, the part twists with more than one
+/// compliant part.
+fn outputs(parts: &[Part; 3]) -> &'static [&'static str] {
     let compliant = parts.iter().filter(|p| !p.is_rigid()).count();
     let plastic = parts.iter().any(|p| p.link.law.is_plastic());
-    let main = if !parts[TUBE].is_rigid() {
-        TUBE
-    } else if !parts[JOINT_A].is_rigid() {
-        JOINT_A
-    } else {
-        JOINT_B
-    };
-    // the set angles with a plastic part, the part twists with more than one compliant part
-    let n_quantities = if plastic {
+    let n = if plastic {
         Q::ALL.len()
     } else if compliant > 1 {
         Q::PhiPA as usize
     } else {
         Q::PhiRelA as usize
     };
-    Ok(Some(Box::new(Shaft {
-        name: item.name.clone(),
-        flanges: f,
-        parts,
-        n_states: off,
-        n_roots: roff,
-        main,
-        quantities: &Q::NAMES[..n_quantities],
-        w_start,
-        rows: Default::default(),
-        rel_total: Row::default(),
-        plunging,
-        joints,
-    })))
+    &Q::NAMES[..n]
 }
 
 /// Reject an all-rigid shaft and a node without inertia between two compliant parts.
