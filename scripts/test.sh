@@ -32,6 +32,8 @@ step() { printf '\n==> %s\n' "$*"; }
 
 step cargo fmt --check
 cargo fmt --all --check
+step check-layout: no cycles between rooms, short functions, small hybrid/ files
+python3 scripts/check-layout.py
 # diffsol, the reference solver of tests/integrators.rs, is a cargo feature that users' builds
 # lack: lints and tests run with it; the lints also without it (a check build of the two crates
 # of the workspace, its dependencies shared with the first), and the default build's own test
@@ -47,7 +49,7 @@ cargo test --workspace --release "${with_diffsol[@]}"
 step cargo test, default features: tests/bad_inputs.rs
 cargo test --workspace --release --test bad_inputs
 step ruff
-ruff check python tests
+ruff check python tests scripts/check-layout.py
 step pytest
 pytest -q tests/python
 step check-wheel: maturin build, pip install ., portable
