@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 Array = npt.NDArray[np.float64]
 
-# Result columns an experiment's default outputs provide (vehicle.rs).
+# Result columns an experiment's default outputs provide (the core's model/vehicle.rs).
 ACCEL = "chassis.a"
 SPEED = "chassis.v"
 PEDAL = "pedal.y"
@@ -36,7 +36,7 @@ RPM = 30.0 / np.pi
 def compute_metrics(
     result: Mapping[str, Array], config: metrics.MetricsConfig | None = None
 ) -> dict[str, Any]:
-    """The driveability metrics of an experiment's result (columns of vehicle.rs's outputs),
+    """The driveability metrics of an experiment's result (columns of model/vehicle.rs's outputs),
     with `config`; without one, a `drivefeel.Result`'s own experiment `[metrics]` table (as
     `drivefeel run` uses it), else the defaults."""
     if config is None:

@@ -2,7 +2,7 @@
 //! (`drivefeel modes`, `docs/modes.md`).
 //!
 //! Within one friction mode the dynamics are smooth, `y' = F(t, y)` with
-//! `y = [u | x | angles]` (`hybrid.rs`): independent velocities `u`, element states `x` (spring
+//! `y = [u | x | angles]` (`hybrid/`): independent velocities `u`, element states `x` (spring
 //! twists, backlash angles) and the angles asked for as outputs. Stuck friction elements hold
 //! `G u = 0` and the mode's dynamics keep it (`G u' = 0`); sliding elements act with their
 //! torque `sign(v) cgeo fn mu(|v|)`, whose slope `d mu/d v` enters the linear model; free ones

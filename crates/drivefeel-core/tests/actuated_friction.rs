@@ -1,5 +1,5 @@
 //! The pressure-actuated friction elements `LockupClutch` and `WheelBrake` (actuator.rs,
-//! friction.rs, elements/torsional_damper.rs; docs/friction.md) against closed forms.
+//! elements/friction/, elements/torsional_damper.rs; docs/friction.md) against closed forms.
 
 use drivefeel_core::{Model, SimResult};
 

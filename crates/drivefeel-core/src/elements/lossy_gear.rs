@@ -30,7 +30,7 @@
 //!
 //! `tau_a` depends on the accelerations and `tau_loss` on `tau_a`: the mesh is therefore kept
 //! as a constraint row of the hybrid system (its multiplier is `tau_a`) instead of being
-//! eliminated, and `hybrid.rs` solves the loop `tau_loss = alpha tau_a + beta` exactly. An
+//! eliminated, and `hybrid/dynamics.rs` solves the loop `tau_loss = alpha tau_a + beta` exactly. An
 //! ideal table (`[[0, 1, 1, 0, 0]]`) has no loop and is eliminated like `IdealGear`.
 
 use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, Switching};

@@ -4,7 +4,7 @@
 //! `spring_damper.rs` on the compliant element (`compliant.rs`), the hub as its flange_a.
 //! Units SI: `c` N m/rad, `d` N m s/rad, `tau` N m.
 //!
-//! The clutch (friction.rs) slips between its `flange_a` and the hub; this element owns the hub
+//! The clutch (friction/) slips between its `flange_a` and the hub; this element owns the hub
 //! node (an internal flange with the mass `J`) and the spring-damper. With the twist
 //! `phi_rel = phi_b - phi_hub` (a state, `d phi_rel/dt = w_rel = w_b - w_hub`):
 //! `tau = c phi_rel + d w_rel`, `+tau` on the hub and `-tau` on flange_b (the convention of

@@ -50,7 +50,7 @@ impl System {
         ws.f1 = f1;
     }
 
-    /// The rows of `[f; x']` each column of `y` reaches (see `jacobian.rs`).
+    /// The rows of `[f; x']` each column of `y` reaches (see `structure.rs`).
     pub(super) fn structure(&self, deps: &[Vec<usize>]) -> Vec<Vec<usize>> {
         let ne = self.elements.len();
         let mut blocks: Vec<Block> = Vec::with_capacity(ne + self.frictions.len());
@@ -143,7 +143,7 @@ impl System {
         ws.yp = yp;
     }
 
-    /// The column groups of `jacobian.rs`: force evaluations per Jacobian besides the base one.
+    /// The column groups of `structure.rs`: force evaluations per Jacobian besides the base one.
     pub fn jacobian_groups(&self) -> usize {
         self.colors.len()
     }

@@ -35,14 +35,14 @@ pub const MAX_OUTPUT_MB: f64 = 2048.0;
 /// The integration method (`[simulation] method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// The project's BDF (`bdf.rs`: variable order 1-5 NDF, sparse finite-difference
+    /// The project's BDF (`solver/bdf.rs`: variable order 1-5 NDF, sparse finite-difference
     /// Jacobian, banded LU): the default, for every model.
     Bdf,
-    /// diffsol's BDF (`integrator.rs`, dense Jacobian and LU): the reference the project's
-    /// BDF was checked against. Only with the cargo feature `diffsol`.
+    /// diffsol's BDF (`solver/diffsol_bdf.rs`, dense Jacobian and LU): the reference the
+    /// project's BDF was checked against. Only with the cargo feature `diffsol`.
     #[cfg(feature = "diffsol")]
     DiffsolBdf,
-    /// Dormand-Prince 5(4) explicit Runge-Kutta (`dopri.rs`): for non-stiff models only.
+    /// Dormand-Prince 5(4) explicit Runge-Kutta (`solver/dopri.rs`): for non-stiff models only.
     Dopri5,
 }
 

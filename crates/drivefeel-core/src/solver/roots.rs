@@ -331,7 +331,7 @@ mod tests {
     #[test]
     fn locates_a_root_behind_a_plateau_of_the_smallest_positive_value() {
         // The friction elements' root functions read f64::MIN_POSITIVE where their value is
-        // exactly 0 (friction.rs, `valid`). Here g = 0.25 - t, then that plateau on
+        // exactly 0 (elements/friction/mod.rs, `valid`). Here g = 0.25 - t, then that plateau on
         // [0.25, 0.5], then 0.5 - t: the sign changes at 0.5. The secant from [0, 1] lands at
         // 1/3, on the plateau, and from there on the plateau's end again and again (its value
         // is nothing against g(1) = -0.5); the search ended at the step's end, t = 1 (the

@@ -1,7 +1,7 @@
 //! Wet multi-plate clutch (`WetClutch`): oil film, asperity contact and oil temperature
 //! (docs/wet-clutch.md; physics.md sections 2 and 3; source paper section 2.3).
 //!
-//! A friction element of the core family (`friction.rs`): it slides, sticks and breaks away
+//! A friction element of the core family (`friction/mod.rs`): it slides, sticks and breaks away
 //! with the core semantics; this file holds its physics and states.
 //!
 //! Geometry: `n` friction surfaces (interfaces), annulus `a < r < b`, nominal area
