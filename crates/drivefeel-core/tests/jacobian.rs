@@ -1,10 +1,10 @@
 //! The grouped, structure-based Jacobian (`hybrid/structure.rs`, `System::jacobian`) against
-//! forward differences of the whole rhs, one column at a time with the same steps, for every shipped
-//! example, at the start and at two instants of a run (other friction modes, other operating
-//! points). Grouping perturbs several columns at once; with a correct structure they reach
-//! disjoint rows and the two agree to round-off. A wrong structure (an element that reads a
-//! velocity its rows do not declare) shows as a difference here. Also: the pattern covers
-//! every nonzero entry.
+//! forward differences of the whole rhs, one column at a time with the same steps, for every
+//! shipped example, at the start and at two instants of a run (other friction modes, other
+//! operating points). Grouping perturbs several columns at once; with a correct structure they
+//! reach disjoint rows and the two agree to round-off. A wrong structure (an element that reads a
+//! velocity its rows do not declare) shows as a difference here. Also: the pattern covers every
+//! nonzero entry.
 
 use drivefeel_core::hybrid::structure::fd_step;
 use drivefeel_core::Model;
