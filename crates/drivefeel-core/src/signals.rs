@@ -403,6 +403,20 @@ fn topo_order(list: &[Signal]) -> std::result::Result<Vec<usize>, Vec<usize>> {
     Ok(order)
 }
 
+/// Resolve a number-or-signal parameter into an [`Input`]; a `Constant` signal becomes its
+/// number.
+pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
+    match v {
+        NumOrSignal::Num(x) => Ok(Input::Const(x)),
+        NumOrSignal::Signal(n, _) => {
+            let i = sigs
+                .index(&n)
+                .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'")))?;
+            Ok(sigs.constant(i).map_or(Input::Sig(i), Input::Const))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -471,19 +485,5 @@ mod tests {
         assert_eq!(eval1(&tb, 2.0, 1.0), 1.0);
         assert_eq!(eval1(&tb, 5.0, 3.0), 0.0);
         assert_eq!(tb.next_event(1.0), Some(3.0));
-    }
-}
-
-/// Resolve a number-or-signal parameter into an [`Input`]; a `Constant` signal becomes its
-/// number.
-pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<Input> {
-    match v {
-        NumOrSignal::Num(x) => Ok(Input::Const(x)),
-        NumOrSignal::Signal(n, _) => {
-            let i = sigs
-                .index(&n)
-                .ok_or_else(|| item.err(Some(key), format!("refers to undefined signal '{n}'")))?;
-            Ok(sigs.constant(i).map_or(Input::Sig(i), Input::Const))
-        }
     }
 }

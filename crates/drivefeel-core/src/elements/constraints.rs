@@ -12,9 +12,18 @@ use crate::error::Result;
 use crate::network::{Domain, FlangeKind, NetBuilder, Network};
 use crate::spec::Item;
 
+/// An element that only constrains the network: no forces, states or outputs of its own.
 #[derive(Clone)]
 pub struct Passive {
     name: String,
+}
+
+impl Passive {
+    pub fn named(name: &str) -> Box<dyn Element> {
+        Box::new(Passive {
+            name: name.to_string(),
+        })
+    }
 }
 
 pub fn parse(
@@ -48,9 +57,7 @@ pub fn parse(
         }
         _ => return Ok(None),
     }
-    Ok(Some(Box::new(Passive {
-        name: item.name.clone(),
-    })))
+    Ok(Some(Passive::named(&item.name)))
 }
 
 /// A gear's `ratio` (non-zero) and its two shaft flanges.

@@ -363,11 +363,7 @@ impl Switching for LossyGear {
             }
         };
         if !at_zero && (ev.initial || self.mode == Mode::Stuck) {
-            self.mode = if w > 0.0 {
-                Mode::Forward
-            } else {
-                Mode::Backward
-            };
+            self.mode = Mode::sliding_with(w);
         }
         Ok(at_zero)
     }

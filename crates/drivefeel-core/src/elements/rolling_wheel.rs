@@ -9,15 +9,11 @@
 //! force on flangeT and the torque on flangeR are its multiplier times `-1` and `r`, so
 //! `f_T v_T + tau_R (w_R - w_s) = 0` (no power is lost).
 
-use super::{Ctx, Element};
+use super::constraints::Passive;
+use super::Element;
 use crate::error::Result;
-use crate::network::{Domain, FlangeKind, NetBuilder, Network};
+use crate::network::{Domain, FlangeKind, NetBuilder};
 use crate::spec::Item;
-
-#[derive(Clone)]
-pub struct IdealRollingWheel {
-    name: String,
-}
 
 /// `radius` (m, > 0); flanges `flangeR` (rotational), `flangeT` (translational), `support`.
 pub fn parse(item: &Item, net: &mut NetBuilder) -> Result<Box<dyn Element>> {
@@ -29,22 +25,5 @@ pub fn parse(item: &Item, net: &mut NetBuilder) -> Result<Box<dyn Element>> {
     let s = net.flange(n, "support", Domain::Rotational, FlangeKind::Support);
     // r (w_R - w_s) - v_T = 0
     net.constrain(vec![(wheel, r), (s, -r), (road, -1.0)]);
-    Ok(Box::new(IdealRollingWheel { name: n.clone() }))
-}
-
-impl Element for IdealRollingWheel {
-    fn clone_box(&self) -> Box<dyn Element> {
-        Box::new(self.clone())
-    }
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn bind(&mut self, _net: &Network) {}
-    fn eval(&self, _c: &Ctx, _x: &[f64], _dx: &mut [f64], _f: &mut [f64]) {}
-    fn quantities(&self) -> &'static [&'static str] {
-        &[]
-    }
-    fn output(&self, _q: usize, _c: &Ctx, _x: &[f64]) -> f64 {
-        f64::NAN
-    }
+    Ok(Passive::named(n))
 }

@@ -47,6 +47,14 @@ impl Mode {
             _ => 0.0,
         }
     }
+    /// Sliding in the direction of `x`: forward for `x > 0`, else backward.
+    pub fn sliding_with(x: f64) -> Mode {
+        if x > 0.0 {
+            Mode::Forward
+        } else {
+            Mode::Backward
+        }
+    }
     pub fn sliding(self) -> bool {
         matches!(self, Mode::Forward | Mode::Backward)
     }

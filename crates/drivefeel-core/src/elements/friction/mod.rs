@@ -495,11 +495,7 @@ impl Switching for Friction {
             return Ok(false);
         }
         if !at_zero {
-            self.mode = if v > 0.0 {
-                Mode::Forward
-            } else {
-                Mode::Backward
-            };
+            self.mode = Mode::sliding_with(v);
         }
         Ok(at_zero)
     }
