@@ -4,7 +4,7 @@
 //! and every released one accelerates in its sliding direction.
 
 use super::{EventOutcome, System};
-use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, N_ROOTS};
+use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, Switching, N_ROOTS};
 use crate::elements::Ctx;
 use crate::error::{Error, Result};
 
@@ -41,21 +41,12 @@ impl System {
             let (ro, ro1) = (self.elem_root_off[e], self.elem_root_off[e + 1]);
             el.roots(&ctx, &y[self.elem_states(e)], &mut r[ro..ro1]);
         }
-        let nf = self.frictions.len();
-        for k in 0..self.n_devices() {
-            let d = self.device(k);
-            let lam = match k < nf {
-                true => [ws.lam[k], 0.0],
-                false => [ws.tau_a[k - nf], ws.loss[k - nf]],
-            };
-            let c = SwitchCtx {
-                u,
-                sig: &ws.sig,
-                xs: d.states(y),
-            };
-            let ro = self.switch_root_off + N_ROOTS * k;
-            d.roots(&c, lam, &mut r[ro..ro + N_ROOTS]);
-        }
+        let (nf, o) = (self.frictions.len(), self.switch_root_off);
+        let (fr_roots, gear_roots) = r[o..].split_at_mut(N_ROOTS * nf);
+        let sig = &ws.sig;
+        device_roots(&self.frictions, |i| [ws.lam[i], 0.0], (u, sig, y), fr_roots);
+        let gear_lam = |j: usize| [ws.tau_a[j], ws.loss[j]];
+        device_roots(&self.gears, gear_lam, (u, sig, y), gear_roots);
     }
 
     /// Which element owns root `idx` (for messages).
@@ -330,5 +321,24 @@ impl System {
             ),
         )
         .with_element(names.first().copied().unwrap_or("?"))
+    }
+}
+
+/// The root functions of the devices of one kind, `N_ROOTS` each into `r`, with the
+/// multipliers `lam(k)` of device `k` (generic, so that the calls inline: the roots are
+/// evaluated many times per step).
+fn device_roots<D: Switching>(
+    devs: &[D],
+    lam: impl Fn(usize) -> Multipliers,
+    (u, sig, y): (&[f64], &[f64], &[f64]),
+    r: &mut [f64],
+) {
+    for (k, d) in devs.iter().enumerate() {
+        let c = SwitchCtx {
+            u,
+            sig,
+            xs: d.states(y),
+        };
+        d.roots(&c, lam(k), &mut r[N_ROOTS * k..N_ROOTS * (k + 1)]);
     }
 }

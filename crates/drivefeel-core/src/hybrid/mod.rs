@@ -169,6 +169,8 @@ pub struct System {
     /// Whether some output needs the rhs (accelerations, stuck torques): else an output row
     /// costs one interpolation and the outputs themselves.
     outputs_need_rhs: bool,
+    /// Per output: a friction element's quantity that needs its torque.
+    outputs_tau: Vec<bool>,
     ws: RefCell<Workspace>,
     /// A readable name per independent velocity (the flanges of its node), for messages.
     pub dof_names: Vec<String>,
@@ -277,6 +279,7 @@ impl System {
             t_seg: f64::NEG_INFINITY,
             outputs: Vec::new(),
             outputs_need_rhs: false,
+            outputs_tau: Vec::new(),
             ws: RefCell::new(Workspace::new(n_u, ns, nf, ng, off)),
             dof_names: p.dof_names,
         };

@@ -71,6 +71,13 @@ impl System {
             OutputSrc::Gear(..) => true,
             OutputSrc::Quad(_) | OutputSrc::Signal(_) => false,
         });
+        self.outputs_tau = outputs
+            .iter()
+            .map(|(_, src)| match *src {
+                OutputSrc::Friction(i, q) => self.frictions[i].output_needs_rhs(q),
+                _ => false,
+            })
+            .collect();
         self.outputs = outputs;
     }
 
@@ -94,7 +101,7 @@ impl System {
             sig: &ws.sig,
             derivs: true,
         };
-        for (_, src) in &self.outputs {
+        for ((_, src), &needs_tau) in self.outputs.iter().zip(&self.outputs_tau) {
             let v = match *src {
                 OutputSrc::Element(e, q) => {
                     self.elements[e].output(q, &ctx, &y[self.elem_states(e)])
@@ -103,7 +110,7 @@ impl System {
                     let fr = &self.frictions[i];
                     let v = fr.g.dot(&y[..n]);
                     let a = fr.g.dot(&dy[..n]);
-                    let tau = if !fr.output_needs_rhs(q) {
+                    let tau = if !needs_tau {
                         f64::NAN // not used by this quantity
                     } else if fr.mode == Mode::Stuck {
                         ws.lam[i]

@@ -85,6 +85,10 @@ pub trait NormalForce: Send + Sync {
     fn fn_max(&self) -> f64 {
         1.0
     }
+    /// Whether [`NormalForce::asperity_lever`] gives a lever (a lubricated pack).
+    fn lubricated(&self) -> bool {
+        false
+    }
     /// A lubricated pack whose asperities carry part of the load: their lever `F_c R_m n`
     /// (N m per unit friction coefficient), which replaces `cgeo fn` in the capacity and the
     /// sliding torque; `None` for a dry contact.
@@ -180,6 +184,10 @@ pub struct Friction {
     peak: f64,
     cgeo: f64,
     pub normal: Box<dyn NormalForce>,
+    /// The source's state count and whether it is lubricated, read once: they are asked on
+    /// every evaluation.
+    n_xs: usize,
+    lubricated: bool,
     pub mode: Mode,
     /// Engagement as decided at the last event (`fn > 0`); the engagement root watches it.
     pub engaged_flag: bool,
@@ -227,6 +235,8 @@ impl Friction {
             mu: law.mu,
             peak: law.peak,
             cgeo: law.cgeo,
+            n_xs: normal.n_states(),
+            lubricated: normal.lubricated(),
             normal,
             mode: Mode::Free,
             engaged_flag: false,
@@ -253,7 +263,7 @@ impl Friction {
 
     /// Number of states the element owns (its normal-force source's).
     pub fn n_states(&self) -> usize {
-        self.normal.n_states()
+        self.n_xs
     }
 
     /// The element's states within `y`.
@@ -294,11 +304,19 @@ impl Friction {
         self.contact == Contact::OneWayClutch
     }
 
+    #[inline]
+    fn asperity_lever(&self, xs: &[f64]) -> Option<f64> {
+        match self.lubricated {
+            true => self.normal.asperity_lever(xs),
+            false => None,
+        }
+    }
+
     /// The largest |torque| a stuck element holds before it breaks away (for the one-way
     /// clutch: the largest positive torque; it holds every negative one). The hydrodynamic
     /// wet clutch holds by its asperities only: `peak mu(0) F_c R_m n`.
     pub fn capacity(&self, sig: &[f64], xs: &[f64]) -> f64 {
-        if let Some(lever) = self.normal.asperity_lever(xs) {
+        if let Some(lever) = self.asperity_lever(xs) {
             return self.peak * self.mu0 * lever;
         }
         let tau0 = self.mu0 * self.cgeo * self.normal_force(sig, xs).max(0.0);
@@ -320,7 +338,7 @@ impl Friction {
             return 0.0;
         }
         let mu = self.mu.eval(v.abs()).max(0.0);
-        if let Some(lever) = self.normal.asperity_lever(xs) {
+        if let Some(lever) = self.asperity_lever(xs) {
             return dir * (self.normal.viscous_torque(v, sig, xs) + mu * lever);
         }
         dir * self.cgeo * self.normal_force(sig, xs).max(0.0) * mu
@@ -345,6 +363,7 @@ impl Friction {
 
     /// Three root functions, each positive while the current mode stays valid:
     /// [slip or upper hold margin, lower hold margin, engagement].
+    #[inline]
     fn contact_roots(&self, v: f64, lambda: f64, sig: &[f64], xs: &[f64], r: &mut [f64]) {
         // An exact zero would be reported as a root at every step: nudge it to the valid side.
         let valid = |x: f64| if x == 0.0 { f64::MIN_POSITIVE } else { x };
@@ -447,6 +466,7 @@ impl Switching for Friction {
     fn slip_row(&self) -> &Row {
         &self.g
     }
+    #[inline]
     fn states<'a>(&self, y: &'a [f64]) -> &'a [f64] {
         self.xs(y)
     }
@@ -511,6 +531,7 @@ impl Switching for Friction {
     fn release(&mut self, dir: Mode) {
         self.mode = dir;
     }
+    #[inline]
     fn roots(&self, c: &SwitchCtx, lam: Multipliers, r: &mut [f64]) {
         self.contact_roots(self.g.dot(c.u), lam[0], c.sig, c.xs, r);
     }

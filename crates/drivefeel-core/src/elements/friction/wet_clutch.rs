@@ -541,6 +541,9 @@ impl NormalForce for WetClutch {
     fn normal_force(&self, _sig: &[f64], xs: &[f64]) -> f64 {
         self.applied_force(xs)
     }
+    fn lubricated(&self) -> bool {
+        self.model == WetModel::Hydrodynamic
+    }
     /// The hydrodynamic pack holds and slides on its asperities: `F_c R_m n`.
     #[inline]
     fn asperity_lever(&self, xs: &[f64]) -> Option<f64> {
