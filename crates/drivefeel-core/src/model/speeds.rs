@@ -119,3 +119,54 @@ pub(super) fn solve_speed_group(rows: &[(DVector<f64>, f64)]) -> DVector<f64> {
             .unwrap_or_else(|_| DVector::zeros(n))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `J1 -- IdealGear(ratio 2) -- J2` with the start speeds given (TOML lines).
+    fn geared(w1: &str, w2: &str) -> Result<Vec<f64>> {
+        let src = format!(
+            "[simulation]\nstop_time = 1.0\n\n[[element]]\nname = \"J1\"\ntype = \"Inertia\"\nJ = 1.0\n{w1}\n\n\
+             [[element]]\nname = \"g\"\ntype = \"IdealGear\"\nratio = 2.0\n\n\
+             [[element]]\nname = \"J2\"\ntype = \"Inertia\"\nJ = 1.0\n{w2}\n\n\
+             [network]\nconnections = [[\"J1.flange_b\", \"g.flange_a\"], [\"g.flange_b\", \"J2.flange_a\"]]\n"
+        );
+        crate::model::compile(&src, "geared.toml").map(|c| c.u0)
+    }
+
+    #[test]
+    fn a_given_speed_sets_its_rigid_group_through_the_gear() -> Result<()> {
+        // w1 = 2 w2: one DOF; either given speed fixes it, consistent ones agree
+        assert_eq!(geared("w_start = 10.0", "")?, vec![10.0]);
+        assert_eq!(geared("", "w_start = 10.0")?, vec![20.0]);
+        assert_eq!(geared("", "")?, vec![0.0]);
+        assert_eq!(geared("w_start = 10.0", "w_start = 5.0")?, vec![10.0]);
+        Ok(())
+    }
+
+    #[test]
+    fn inconsistent_given_speeds_name_the_element_and_key() {
+        let e = geared("w_start = 10.0", "w_start = 4.0").unwrap_err();
+        assert_eq!(e.element.as_deref(), Some("J2"), "{e}");
+        assert_eq!(e.key.as_deref(), Some("w_start"), "{e}");
+        assert_eq!(e.line, Some(15), "{e}"); // J2's [[element]] header
+        assert!(e.message.contains("implies 5"), "{e}");
+    }
+
+    #[test]
+    fn dependent_rows_are_solved_by_the_independent_ones_in_order() {
+        // rows over (a, b): a = 1; a + b = 3; 2a + 2b = 6 (implied): a = 1, b = 2
+        let row = |x: &[f64]| DVector::from_column_slice(x);
+        let rows = [
+            (row(&[1.0, 0.0]), 1.0),
+            (row(&[1.0, 1.0]), 3.0),
+            (row(&[2.0, 2.0]), 6.0),
+        ];
+        let u = solve_speed_group(&rows);
+        assert!(
+            (u[0] - 1.0).abs() < 1e-15 && (u[1] - 2.0).abs() < 1e-15,
+            "{u}"
+        );
+    }
+}
