@@ -151,7 +151,7 @@ mod tests {
         assert_eq!(e.element.as_deref(), Some("J2"), "{e}");
         assert_eq!(e.key.as_deref(), Some("w_start"), "{e}");
         assert_eq!(e.line, Some(15), "{e}"); // J2's [[element]] header
-        assert!(e.message.contains("implies 5"), "{e}");
+        assert!(e.message.contains("imply 5"), "{e}");
     }
 
     #[test]
