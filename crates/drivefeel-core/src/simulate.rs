@@ -232,7 +232,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     };
 
     let names: Vec<String> = std::iter::once("time".to_string())
-        .chain(sys.borrow().outputs.iter().map(|(n, _)| n.clone()))
+        .chain(sys.borrow().output_names().map(String::from))
         .collect();
     let initial = init.changes.join("; ");
     let mut run = Run::new(&sys.borrow(), s, &names, initial, quads, y, e_start)?;

@@ -1,6 +1,6 @@
-//! The defects that a mutation campaign over every example model found (issue 18): each input
-//! below was accepted, panicked or reported badly before its fix. Each test fails on the old
-//! code: it checks the error's kind, file, line, element, key and the words that name the fix.
+//! Inputs from a mutation campaign over every example model, each one that a loader without the
+//! matching check accepts, panics on or reports badly. Each test checks the error's kind, file,
+//! line, element, key and the words that name the problem.
 
 use drivefeel_core::{ErrorKind, Model};
 use std::path::{Path, PathBuf};

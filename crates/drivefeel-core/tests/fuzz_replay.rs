@@ -1,4 +1,4 @@
-//! Replay of the loader's fuzz findings (issue 18, item 5): no fuzzing here, only the inputs.
+//! Replay of the loader's fuzz findings: no fuzzing here, only the inputs.
 //!
 //! Every file in `tests/fuzz_regressions/` (a minimized input that once crashed, hung or
 //! exhausted memory in `fuzz/fuzz_targets/load_model.rs`) and every `examples/**/*.toml` is

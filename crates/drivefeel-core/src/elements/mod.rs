@@ -115,7 +115,7 @@ pub trait Element: Send + Sync {
         self.initial_speed().into_iter().collect()
     }
     /// Discrete modes of the element's own (a plastic compliance: elastic or yielding). Called
-    /// at the start and at every event, after the friction modes have settled; push a
+    /// at the start and at every event, after the switching devices have settled; push a
     /// description of each change onto `changes` (the event log).
     fn event(&mut self, _c: &Ctx, _x: &[f64], _changes: &mut Vec<String>) {}
     /// The parameter that holds the initial speed (for messages).

@@ -136,7 +136,10 @@ fn prefix(d: Domain) -> &'static str {
 /// that names the nearest known type.
 pub fn parse(kind: &str, item: &Item, net: &mut NetBuilder, sigs: &Signals) -> Result<Built> {
     let (domain, base) = split_type(kind);
-    let entry = REGISTRY.iter().find(|e| e.name == base);
+    // a prefix must name one of the type's domains
+    let entry = REGISTRY
+        .iter()
+        .find(|e| e.name == base && domain.is_none_or(|d| e.domains.contains(&d)));
     let built = match entry {
         Some(e) => {
             let mut d = Decl {
@@ -199,7 +202,14 @@ mod tests {
         assert_eq!(e.line, Some(6));
         assert_eq!(e.key.as_deref(), Some("type"));
         assert!(e.message.contains("did you mean 'Inertia'?"), "{e}");
-        let e = compile_one("Translational.Inertia").unwrap_err();
-        assert!(e.message.contains("unknown element type"), "{e}");
+        // a prefix must name one of the type's domains
+        for kind in [
+            "Translational.Inertia",
+            "Translational.IdealRollingWheel",
+            "Rotational.Mass",
+        ] {
+            let e = compile_one(kind).unwrap_err();
+            assert!(e.message.contains("unknown element type"), "{kind}: {e}");
+        }
     }
 }

@@ -1,6 +1,5 @@
 //! Switching devices: elements whose motion switches between sliding, stuck and free (a
-//! Coulomb friction contact, the lock of a lossy gear; the synchronisers and shift elements of
-//! a transmission). The hybrid layer's event iteration (hybrid/events.rs) is written once over
+//! Coulomb friction contact, the lock of a lossy gear). The hybrid layer's event iteration (hybrid/events.rs) is written once over
 //! this interface:
 //!
 //! 1. at an event every device says whether it is a candidate for sticking
@@ -17,8 +16,9 @@
 use crate::error::Result;
 use crate::network::Row;
 
-/// Root functions per switching device: for sliding the slip, for stuck the upper and lower
-/// hold margins, and one more of the device's own (a friction contact's engagement).
+/// Root functions per switching device: while sliding the slip (and a lossy gear's driving
+/// side), while stuck the upper and lower hold margins, and one of the device's own (a
+/// friction contact's engagement).
 pub const N_ROOTS: usize = 3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

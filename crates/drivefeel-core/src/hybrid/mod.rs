@@ -1,9 +1,11 @@
 //! The hybrid system: network dynamics within a mode, root functions, and the event iteration
-//! that settles the friction modes (DESIGN.md, "Hybrid integration").
+//! that settles the modes of the switching devices (docs/architecture.md, "Hybrid
+//! integration").
 //!
 //! State `y = [u | element states | angles asked for as outputs]`. The energy audit's
 //! integrals are quadratures kept outside the integrator's state (see `simulate.rs`).
-//! Within a mode with stuck rows `G` (the slip rows of stuck friction elements) and
+//! Within a mode with active rows `G` (the slip rows of stuck friction elements, the meshes of
+//! the lossy gears and the locks of the stuck ones) and
 //! `W = M^-1`:
 //!
 //! ```text
@@ -165,7 +167,7 @@ pub struct System {
     /// `active` and its coefficients over the basis rows, `g_r = sum_k coef_k g_k`.
     redundant: Option<(usize, Vec<f64>)>,
     pub t_seg: f64,
-    pub outputs: Vec<(String, OutputSrc)>,
+    outputs: Vec<(String, OutputSrc)>,
     /// Whether some output needs the rhs (accelerations, stuck torques): else an output row
     /// costs one interpolation and the outputs themselves.
     outputs_need_rhs: bool,
@@ -231,7 +233,7 @@ impl System {
             .filter(|&e| p.elements[e].n_roots() > 0)
             .collect();
         let switch_root_off = roff;
-        // states owned by friction elements (the wet clutch's pressure and film)
+        // states owned by friction elements (actuator pressures, the wet clutch's film)
         let mut frictions = p.frictions;
         for fr in frictions.iter_mut() {
             fr.state_off = off;

@@ -63,6 +63,11 @@ impl System {
         parts.join(", ")
     }
 
+    /// The output columns' names, in their order.
+    pub fn output_names(&self) -> impl Iterator<Item = &str> {
+        self.outputs.iter().map(|(n, _)| n.as_str())
+    }
+
     /// Set the output columns.
     pub fn set_outputs(&mut self, outputs: Vec<(String, OutputSrc)>) {
         self.outputs_need_rhs = outputs.iter().any(|(_, src)| match *src {

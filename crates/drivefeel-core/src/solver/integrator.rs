@@ -4,7 +4,7 @@
 //! [`Stepper`] (one accepted step, the dense output of the last step, a fresh start); the
 //! rest of [`Integrator`] is written once, for every [`Stepper`].
 //!
-//! The hybrid layer drives the integrator one step at a time: stop at the next time event,
+//! The run loop (simulate.rs) drives the integrator one step at a time: stop at the next time event,
 //! locate roots, move the state back to a root, and restart at order 1 with a new state
 //! after an event.
 

@@ -438,7 +438,7 @@ fn band_solve(n: usize, kl: usize, ku: usize, ab: &[f64], ipiv: &[usize], b: &mu
 // the Newton matrices here are small, 20-40, and a pass per column costs about as much as its
 // arithmetic; 12 % less time per solve at n = 23). Every entry still sees the same operations
 // in the same order as column by column, so the results are the same to the bit, but for the
-// sign of a zero: a zero `b_k` is no longer skipped, and adds -0 c. (Factors hold no inf or
+// sign of a zero: a zero `b_k` is not skipped, and adds -0 c. (Factors hold no inf or
 // NaN after a successful `factor` of a finite matrix, so 0 c is a zero.)
 // ---------------------------------------------------------------------------------------------
 
@@ -799,8 +799,8 @@ mod tests {
             if lu.is_banded() {
                 continue; // n = 1: a band is as cheap
             }
-            // zeros in b: the old loop skipped them, the blocked one adds +-0 (which can only
-            // change the sign of a zero)
+            // zeros in b: a column-by-column loop skips them, the blocked one adds +-0 (which
+            // can only change the sign of a zero)
             let mut b0 = rng.vector(n);
             for (i, x) in b0.iter_mut().enumerate() {
                 if i % 3 == 1 {

@@ -380,7 +380,7 @@ mod tests {
         assert_eq!(i, 1);
         assert!((t - 0.3).abs() < 1e-14, "{t}");
         // two identical copies of q (four brakes): the first keeps the event, and the second
-        // is not refined again (the old search refined both: 19 evaluations)
+        // is not refined again (refining both would take 19 evaluations)
         let (found, calls) = search(&|t, r| {
             r.copy_from_slice(&[1.0, q(t), 1.0, q(t)]);
         });

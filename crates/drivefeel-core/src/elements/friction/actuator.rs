@@ -1,5 +1,6 @@
-//! First-order pressure actuator and piston of the pressure-actuated friction elements
-//! (`LockupClutch`, `WheelBrake`; docs/friction.md "Pressure-actuated elements").
+//! First-order pressure actuator of the pressure-actuated friction elements (`LockupClutch`,
+//! `WheelBrake`, docs/friction.md "Pressure-actuated elements"; the wet clutch's pack,
+//! wet_clutch.rs, through [`Actuator::pressure_lagged`]) and the piston of the first two.
 //!
 //! Commanded pressure `p_cmd = gain u(t)` (Pa), with `u` a number or a signal (`gain = 1` for a
 //! commanded pressure, `gain = p_max` for a brake pedal travel `u` clamped to `[0, 1]`). The
@@ -20,7 +21,7 @@
 //! (`p_release`: the pressure that balances the return spring, 0 for a brake caliper).
 //! Source: the first-order model of a hydraulic line, a compliant volume filled through a
 //! laminar restriction (`C dp/dt = (p_cmd - p)/R`, `T = R C`; H. E. Merritt, *Hydraulic Control
-//! Systems*, Wiley 1967), the same lag as the wet clutch's actuator (wet_clutch.rs). The source
+//! Systems*, Wiley 1967). The source
 //! paper's launch (section 4.3) starts with the brake released against the converter's creep
 //! torque, which the wheel brake reproduces.
 
@@ -101,7 +102,7 @@ impl Actuator {
     }
 
     /// The commanded pressure `key` behind a lag that is always there: `T_actuator` > 0
-    /// (default `t_default`; `alias` is an older name of the key, still accepted).
+    /// (default `t_default`; `alias` is an accepted alias of the key).
     pub fn pressure_lagged(
         item: &Item,
         key: &str,
@@ -112,7 +113,7 @@ impl Actuator {
         let cmd = input(item, key, v, sigs)?;
         let lag_key = match (item.has("T_actuator"), item.has(alias)) {
             (true, true) => {
-                let msg = format!("give T_actuator or its old name {alias}, not both");
+                let msg = format!("give T_actuator or its alias {alias}, not both");
                 return Err(item.err(Some(alias), msg));
             }
             (false, true) => alias,

@@ -85,7 +85,8 @@ pub trait NormalForce: Send + Sync {
     fn fn_max(&self) -> f64 {
         1.0
     }
-    /// Whether [`NormalForce::asperity_lever`] gives a lever (a lubricated pack).
+    /// Whether the source is a lubricated pack: only then does the contact ask
+    /// [`NormalForce::asperity_lever`] and [`NormalForce::viscous_torque`] (it reads this once).
     fn lubricated(&self) -> bool {
         false
     }
@@ -183,7 +184,7 @@ pub struct Friction {
     mu0: f64,
     peak: f64,
     cgeo: f64,
-    pub normal: Box<dyn NormalForce>,
+    normal: Box<dyn NormalForce>,
     /// The source's state count and whether it is lubricated, read once: they are asked on
     /// every evaluation.
     n_xs: usize,
@@ -410,7 +411,7 @@ impl Friction {
         &self.names
     }
 
-    /// The contact's quantity `q`, or `None` for one of the source's (at `q - n_contact`).
+    /// The contact's quantity `q`, or `Err(k)` for the source's quantity `k = q - n_contact`.
     fn contact_quantity(&self, q: usize) -> std::result::Result<Q, usize> {
         let own = Self::contact_quantities(self.contact, self.domain);
         own.get(q).copied().ok_or(q - own.len())

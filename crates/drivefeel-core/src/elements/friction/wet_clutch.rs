@@ -7,7 +7,8 @@
 //! Geometry: `n` friction surfaces (interfaces), annulus `a < r < b`, nominal area
 //! `A = pi (b^2 - a^2)`, mean radius `R_m = (2/3)(b^3 - a^3)/(b^2 - a^2)`.
 //! Actuator: pressure `p` follows the command by a first-order lag
-//! `dp/dt = (p_cmd - p) / T_actuator` (actuator.rs; `tau_act` is its older name, still accepted); applied force (the same on every interface of the pack)
+//! `dp/dt = (p_cmd - p) / T_actuator` (actuator.rs; `tau_act` is an accepted alias of the key);
+//! applied force (the same on every interface of the pack)
 //! `F_app = p A_piston - (F_preload + k_spring n (h0 - h))` (the piston travel closing `n`
 //! films of `h0 - h` each; `h = h0` in the Coulomb model).
 //!
