@@ -21,26 +21,9 @@ impl System {
     ) -> Result<()> {
         let n = self.n_u;
         let ng = self.gears.len();
-        let mut active: Vec<Active> = (0..ng).map(Active::Mesh).collect();
-        active.extend(locked.iter().map(|&j| Active::Lock(j)));
-        active.extend(stuck.iter().map(|&i| Active::Fric(i)));
-        self.mesh_pos = (0..ng).collect();
-        self.lock_pos = vec![None; ng];
-        self.fric_pos = vec![None; self.frictions.len()];
-        for (k, a) in active.iter().enumerate() {
-            match *a {
-                Active::Lock(j) => self.lock_pos[j] = Some(k),
-                Active::Fric(i) => self.fric_pos[i] = Some(k),
-                Active::Mesh(_) => {}
-            }
-        }
+        let active = self.active_set(&stuck, &locked);
         let k = active.len();
-        let mut hmat = DMatrix::zeros(n, ng);
-        for (j, g) in self.gears.iter().enumerate() {
-            for (&c, &v) in g.h.idx.iter().zip(&g.h.val) {
-                hmat[(c, j)] = v;
-            }
-        }
+        let hmat = self.loss_rows();
         self.redundant = None;
         if k == 0 {
             self.a_mat.copy_from(&self.minv);
@@ -61,40 +44,18 @@ impl System {
         }
         let wgt = &self.minv * g.transpose();
         let s = &g * &wgt;
-        // A basis of the active rows; a row the others imply is redundant (its multiplier is
-        // the split parameter of `split_redundant`). Two or more such rows are not supported.
-        let mut basis: Vec<usize> = Vec::new();
-        let mut red: Vec<usize> = Vec::new();
-        for r in 0..k {
-            basis.push(r);
-            if chol_of(&s, &basis).is_none() {
-                basis.pop();
-                red.push(r);
-            }
-        }
+        let (basis, red) = independent_rows(&s, k);
         if red.len() > 1 || basis.is_empty() {
-            let names = active
-                .iter()
-                .map(|a| self.active_name(*a).to_string())
-                .collect::<Vec<_>>()
-                .join(", ");
-            let first = self.active_name(active[red[0]]).to_string();
-            return Err(Error::solver(
-                t,
-                format!(
-                    "stuck elements {names} lock the same motion more than twice (their constraints \
-                     are dependent more than once), so the torque split between them is undetermined"
-                ),
-            )
-            .with_element(&first));
+            return Err(self.dependent_error(&active, red[0], t));
         }
         let chol = chol_of(&s, &basis).ok_or_else(|| {
             Error::solver(t, "the stuck constraints cannot be factorized".to_string())
                 .with_element(self.active_name(active[0]))
         })?;
         let gb = DMatrix::from_fn(basis.len(), n, |i, j| g[(basis[i], j)]);
-        let gw = &gb * &self.minv; // G_B W (W is symmetric)
-                                   // P_B = W G_B' S_B^-1  (n x |B|), expanded to all active rows (zero columns for `red`)
+        // G_B W (W is symmetric); P_B = W G_B' S_B^-1 (n x |B|), expanded to all active rows
+        // (zero columns for the redundant row)
+        let gw = &gb * &self.minv;
         let pb = chol.solve(&gw).transpose();
         let mut proj = DMatrix::zeros(n, k);
         for (c, &r) in basis.iter().enumerate() {
@@ -119,6 +80,54 @@ impl System {
         self.active = active;
         self.a_sparse = SparseCols::of(&self.a_mat);
         Ok(())
+    }
+
+    /// The active rows of a mode, in their order: every gear mesh, the locks of the gears in
+    /// `locked`, the stuck friction elements in `stuck`; and each one's position.
+    fn active_set(&mut self, stuck: &[usize], locked: &[usize]) -> Vec<Active> {
+        let ng = self.gears.len();
+        let mut active: Vec<Active> = (0..ng).map(Active::Mesh).collect();
+        active.extend(locked.iter().map(|&j| Active::Lock(j)));
+        active.extend(stuck.iter().map(|&i| Active::Fric(i)));
+        self.mesh_pos = (0..ng).collect();
+        self.lock_pos = vec![None; ng];
+        self.fric_pos = vec![None; self.frictions.len()];
+        for (k, a) in active.iter().enumerate() {
+            match *a {
+                Active::Lock(j) => self.lock_pos[j] = Some(k),
+                Active::Fric(i) => self.fric_pos[i] = Some(k),
+                Active::Mesh(_) => {}
+            }
+        }
+        active
+    }
+
+    /// The lossy gears' loss rows `h_j` as the columns of an `n_u x n_gears` matrix.
+    fn loss_rows(&self) -> DMatrix<f64> {
+        let mut hmat = DMatrix::zeros(self.n_u, self.gears.len());
+        for (j, g) in self.gears.iter().enumerate() {
+            for (&c, &v) in g.h.idx.iter().zip(&g.h.val) {
+                hmat[(c, j)] = v;
+            }
+        }
+        hmat
+    }
+
+    fn dependent_error(&self, active: &[Active], first_redundant: usize, t: f64) -> Error {
+        let names = active
+            .iter()
+            .map(|a| self.active_name(*a).to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let first = self.active_name(active[first_redundant]).to_string();
+        Error::solver(
+            t,
+            format!(
+                "stuck elements {names} lock the same motion more than twice (their constraints \
+                 are dependent more than once), so the torque split between them is undetermined"
+            ),
+        )
+        .with_element(&first)
     }
 
     /// The constraint rows of the current mode over `u`: the lossy gears' meshes and locks and
@@ -183,4 +192,19 @@ pub(super) fn chol_of(
         let dmax = d.iter().fold(0.0f64, |m, x| m.max(*x));
         d.iter().all(|x| *x > 1e-7 * dmax)
     })
+}
+
+/// A basis of the `k` active rows, in order, and the rows the basis implies: a redundant row's
+/// multiplier is the split parameter of `split_redundant` (two or more are not supported).
+fn independent_rows(s: &DMatrix<f64>, k: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut basis: Vec<usize> = Vec::new();
+    let mut red: Vec<usize> = Vec::new();
+    for r in 0..k {
+        basis.push(r);
+        if chol_of(s, &basis).is_none() {
+            basis.pop();
+            red.push(r);
+        }
+    }
+    (basis, red)
 }

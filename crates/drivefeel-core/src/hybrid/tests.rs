@@ -138,3 +138,22 @@ fn two_clutches_locking_one_motion_share_the_torque_within_both_capacities() {
     assert!(l1.abs() < 1e-12, "{l1} {l2}");
     assert!((l2.abs() - 6.0).abs() < 1e-12, "{l1} {l2}");
 }
+
+#[test]
+fn three_clutches_locking_one_motion_are_an_error_that_names_them() {
+    // two of the three rows are implied by the third: the split is undetermined
+    let cls = clutch("c1", 100.0) + &clutch("c2", 100.0) + &clutch("c3", 100.0);
+    let conns = r#"["J1.flange_b", "c1.flange_a", "c2.flange_a", "c3.flange_a"], ["c1.flange_b", "c2.flange_b", "c3.flange_b", "J2.flange_a"]"#;
+    let mut sys = two_inertias(10.0, &cls, conns);
+    let mut y = sys.initial_state(0.0, &vec![0.0; sys.n_u]);
+    let Err(e) = sys.handle_event(0.0, &mut y, true, None) else {
+        panic!("three stuck clutches on one motion must be refused");
+    };
+    assert!(
+        e.message
+            .contains("stuck elements c1, c2, c3 lock the same motion"),
+        "{e}"
+    );
+    // the error names the first row that the ones before it imply
+    assert_eq!(e.element.as_deref(), Some("c2"), "{e}");
+}
