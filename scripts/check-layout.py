@@ -269,16 +269,20 @@ def inline_modules(code: str) -> list[tuple[int, int, str]]:
     return out
 
 
+def without_test_mods(code: str) -> str:
+    """`code` with its `#[cfg(test)] mod` blocks blanked (newlines kept)."""
+    for m in TEST_MOD_RE.finditer(code):
+        end = matching_brace(code, m.end() - 1)
+        code = (
+            code[: m.start()] + re.sub(r"[^\n]", " ", code[m.start() : end + 1]) + code[end + 1 :]
+        )
+    return code
+
+
 def file_edges(crate: Crate, f: SourceFile, edges: dict[tuple[str, str], Edge]) -> None:
     """Add the edges that the paths of file `f` make to `edges` (the first place of each)."""
-    mods = inline_modules(f.code)
-    for m in TEST_MOD_RE.finditer(f.code):
-        end = matching_brace(f.code, m.end() - 1)
-        f.code = (
-            f.code[: m.start()]
-            + re.sub(r"[^\n]", " ", f.code[m.start() : end + 1])
-            + f.code[end + 1 :]
-        )
+    code = without_test_mods(f.code)
+    mods = inline_modules(code)
     own = crate.room(f.module)
 
     def add(segs: list[str], pos: int, text: str, is_macro: bool = False) -> None:
@@ -288,10 +292,10 @@ def file_edges(crate: Crate, f: SourceFile, edges: dict[tuple[str, str], Edge]) 
             return
         target = crate.room(path)
         if target != own and (own, target) not in edges:
-            edges[(own, target)] = Edge(f"{f.rel}:{line_of(f.code, pos)}", text)
+            edges[(own, target)] = Edge(f"{f.rel}:{line_of(code, pos)}", text)
 
     use_spans = []
-    for m in USE_RE.finditer(f.code):
+    for m in USE_RE.finditer(code):
         use_spans.append((m.start(), m.end()))
         for segs in use_paths(m["tree"]):
             add(segs, m.start(), "use " + "::".join(segs))
@@ -299,14 +303,14 @@ def file_edges(crate: Crate, f: SourceFile, edges: dict[tuple[str, str], Edge]) 
     def in_use(pos: int) -> bool:
         return any(a <= pos < b for a, b in use_spans)
 
-    for m in PATH_RE.finditer(f.code):
+    for m in PATH_RE.finditer(code):
         if not in_use(m.start()):
             segs = [s.strip() for s in m["path"].split("::")]
             add(segs, m.start(), "::".join(segs) + ("!" if m["bang"] else ""), bool(m["bang"]))
     if f.children:
         names = "|".join(sorted(f.children))
         child_re = re.compile(rf"(?<![A-Za-z0-9_:])(?P<name>{names})\s*::\s*{IDENT}")
-        for m in child_re.finditer(f.code):
+        for m in child_re.finditer(code):
             if not in_use(m.start()):
                 add([m["name"]], m.start(), re.sub(r"\s+", "", m.group(0)))
 
