@@ -181,17 +181,18 @@ fn gearbox_choice(item: &Item) -> Result<(f64, Option<Vec<Vec<f64>>>)> {
     Ok((ratios[gear as usize - 1], Some(rows)))
 }
 
-/// Parse `LossyGear` or `Gearbox`. An ideal one is eliminated (`Ok(Some(None))`).
+/// Parse `LossyGear` or `Gearbox` (`kind` without its domain prefix: the registry holds the
+/// prefix to the rotational domain). An ideal one is eliminated (`Ok(Some(None))`).
 pub fn parse(kind: &str, item: &Item, net: &mut NetBuilder) -> Result<Option<Option<LossyGear>>> {
     let (ratio, rows, key) = match kind {
-        "LossyGear" | "Rotational.LossyGear" => {
+        "LossyGear" => {
             let ratio = item.req_f64("ratio")?;
             if ratio == 0.0 {
                 return Err(item.err(Some("ratio"), "must not be 0"));
             }
             (ratio, item.opt_rows("lossTable", 5)?, "lossTable")
         }
-        "Gearbox" | "Rotational.Gearbox" => {
+        "Gearbox" => {
             let (r, rows) = gearbox_choice(item)?;
             (r, rows, "lossMap")
         }

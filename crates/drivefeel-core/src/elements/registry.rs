@@ -56,18 +56,11 @@ fn element(r: Result<Option<Box<dyn Element>>>) -> Result<Built> {
 }
 
 fn friction(d: &mut Decl) -> Result<Built> {
-    let kind = match d.domain {
-        Some(Domain::Translational) => format!("Translational.{}", d.base),
-        _ => d.base.to_string(),
-    };
-    let f = friction::parse(&kind, d.item, d.net, d.sigs)?;
+    let f = friction::parse(d.domain, d.base, d.item, d.net, d.sigs)?;
     Ok(f.map_or(Built::NotHere, Built::Friction))
 }
 
 fn gear(d: &mut Decl) -> Result<Built> {
-    if d.domain == Some(Domain::Translational) {
-        return Ok(Built::NotHere);
-    }
     Ok(match lossy_gear::parse(d.base, d.item, d.net)? {
         None => Built::NotHere,
         Some(None) => Built::Eliminated,

@@ -3,7 +3,6 @@
 //! a redundant stuck row (see the module documentation of `hybrid`).
 
 use super::{Active, System, Workspace};
-use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {
@@ -29,7 +28,7 @@ impl System {
         }
         for fr in &self.frictions {
             let xs = fr.xs(y);
-            if matches!(fr.mode, Mode::Forward | Mode::Backward) {
+            if fr.mode.sliding() {
                 let v = fr.g.dot(u);
                 let tau = fr.sliding_torque(v, &ws.sig, xs);
                 fr.g.add_force(-tau, &mut ws.f);

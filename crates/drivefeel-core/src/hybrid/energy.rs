@@ -3,7 +3,6 @@
 //! work, integrated by `simulate.rs` outside the integrator's state.
 
 use super::System;
-use crate::elements::switching::Mode;
 use crate::elements::Ctx;
 
 impl System {
@@ -32,7 +31,7 @@ impl System {
             self.eval_forces_only(t, y, &mut dy, ws);
             ws.dy = dy;
             for (j, g) in self.gears.iter().enumerate() {
-                if matches!(g.mode, Mode::Forward | Mode::Backward) {
+                if g.mode.sliding() {
                     diss += ws.loss[j] * g.h.dot(u);
                 }
             }
@@ -52,7 +51,7 @@ impl System {
                 src_abs += p.source.abs();
             }
             for fr in &self.frictions {
-                if matches!(fr.mode, Mode::Forward | Mode::Backward) {
+                if fr.mode.sliding() {
                     let v = fr.g.dot(u);
                     diss += fr.sliding_torque(v, &ws.sig, fr.xs(y)) * v;
                 }

@@ -199,7 +199,7 @@ impl System {
             cand[k] = false;
             started[k] = true;
             self.device_mut(k).release(dir);
-            if iterations + 1 > nd + 1 {
+            if iterations > nd {
                 return Err(self.unsettled(t, &started));
             }
         }

@@ -31,7 +31,7 @@ pub use outputs::OutputSrc;
 
 use crate::elements::friction::Friction;
 use crate::elements::lossy_gear::LossyGear;
-use crate::elements::switching::{Mode, Switching, N_ROOTS};
+use crate::elements::switching::{Switching, N_ROOTS};
 use crate::elements::Element;
 use crate::network::Row;
 use crate::signals::Signals;
@@ -306,9 +306,7 @@ impl System {
     }
 
     fn gears_sliding(&self) -> bool {
-        self.gears
-            .iter()
-            .any(|g| matches!(g.mode, Mode::Forward | Mode::Backward))
+        self.gears.iter().any(|g| g.mode.sliding())
     }
 
     /// The switching devices, friction elements first, then lossy gears: device `k` is

@@ -12,13 +12,15 @@ use crate::signals::{input, Input, Signals};
 use crate::spec::{speed_table, Item};
 use crate::table::Table1D;
 
+/// The friction element of type `base` (with the domain prefix `dom`, if one was written);
+/// `Ok(None)` for a type or domain the family does not make.
 pub fn parse(
-    kind_name: &str,
+    dom: Option<Domain>,
+    base: &str,
     item: &Item,
     net: &mut NetBuilder,
     sigs: &Signals,
 ) -> Result<Option<Friction>> {
-    let (dom, base) = crate::elements::split_type(kind_name);
     let rot = Domain::Rotational;
     let contact = match (dom, base) {
         (None | Some(Domain::Rotational), "Clutch") => (Contact::Clutch, rot),
