@@ -70,12 +70,6 @@ impl System {
 
     /// Set the output columns.
     pub fn set_outputs(&mut self, outputs: Vec<(String, OutputSrc)>) {
-        self.outputs_need_rhs = outputs.iter().any(|(_, src)| match *src {
-            OutputSrc::Element(e, q) => self.elements[e].output_needs_rhs(q),
-            OutputSrc::Friction(i, q) => self.frictions[i].output_needs_rhs(q),
-            OutputSrc::Gear(..) => true,
-            OutputSrc::Quad(_) | OutputSrc::Signal(_) => false,
-        });
         self.outputs_tau = outputs
             .iter()
             .map(|(_, src)| match *src {
@@ -83,6 +77,13 @@ impl System {
                 _ => false,
             })
             .collect();
+        let tau = &self.outputs_tau;
+        self.outputs_need_rhs = outputs.iter().zip(tau).any(|((_, src), &t)| match *src {
+            OutputSrc::Element(e, q) => self.elements[e].output_needs_rhs(q),
+            OutputSrc::Friction(..) => t,
+            OutputSrc::Gear(..) => true,
+            OutputSrc::Quad(_) | OutputSrc::Signal(_) => false,
+        });
         self.outputs = outputs;
     }
 
