@@ -5,6 +5,7 @@ units on one time grid (`Measurement`), and a result's columns at a measurement'
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+
 import numpy as np
 import numpy.typing as npt
 
@@ -118,12 +119,10 @@ def on_grid(result: Mapping[str, Array], name: str, time: npt.ArrayLike) -> Arra
     tq = np.asarray(time, dtype=np.float64)
     if tq.size and (tq.min() < t[0] or tq.max() > t[-1]):
         raise ValueError(
-            f"times {tq.min():g} to {tq.max():g} s lie outside the result ({t[0]:g} to "
-            f"{t[-1]:g} s)"
+            f"times {tq.min():g} to {tq.max():g} s lie outside the result ({t[0]:g} to {t[-1]:g} s)"
         )
     # np.interp needs increasing abscissae: keep the last row of each repeated time (the
     # value after the event), which also makes an exact event time take the after-value.
     last = np.ones(t.size, dtype=bool)
     last[:-1] = t[1:] != t[:-1]
     return np.interp(tq, t[last], y[last])
-
