@@ -552,3 +552,140 @@ fn benchmark_launches_run_and_close_their_energy_audit() {
         assert!(r.energy.relative_residual < 1e-5, "{m}: {:?}", r.energy);
     }
 }
+
+/// Engine inertia at a constant torque `t` with a quadratic drag (it settles near 300 rad/s
+/// at 2t), converter, vehicle inertia with a road load and a pushing torque: 0 until 4 s, then
+/// `1.5 t` (the load overruns the engine: SR > 1), from 8.2 s `-2 t` (pulled back through the
+/// coupling point into converter mode and stall). `extra` adds keys to the converter.
+fn crossing_model(t: f64, extra: &str) -> String {
+    format!(
+        r#"
+[simulation]
+stop_time = 12.0
+output_interval = 0.01
+outputs = ["tc.SR", "tc.Q", "tc.P_loss", "tc.w_impeller", "tc.w_turbine", "tc.tau_turbine",
+           "owc.mode"]
+energy_audit = true
+[network]
+connections = [
+  ["drive.flange", "engine.flange_a"], ["drag.flange", "engine.flange_a"],
+  ["engine.flange_b", "tc.impeller"], ["tc.turbine", "vehicle.flange_a"],
+  ["vehicle.flange_b", "road.flange"], ["push.flange", "vehicle.flange_b"],
+  ["case.flange", "owc.flange_a"], ["owc.flange_b", "tc.stator"],
+]
+[[element]]
+type = "Torque"
+name = "drive"
+tau = "eng"
+[[element]]
+type = "QuadraticSpeedDependentTorque"
+name = "drag"
+tau_nominal = {drag}
+w_nominal = 300.0
+[[element]]
+type = "Inertia"
+name = "engine"
+J = 0.25
+w_start = 78.5
+[[element]]
+type = "Inertia"
+name = "vehicle"
+J = 1.107
+w_start = 0.0
+[[element]]
+type = "QuadraticSpeedDependentTorque"
+name = "road"
+tau_nominal = -20.0
+w_nominal = 300.0
+[[element]]
+type = "Torque"
+name = "push"
+tau = "push_torque"
+[[signal]]
+type = "Constant"
+name = "eng"
+k = {t}
+[[signal]]
+type = "Table"
+name = "push_torque"
+table = [[0.0, 0.0], [4.0, 0.0], [4.2, {over}], [8.0, {over}], [8.2, {back}], [12.0, {back}]]
+{OWC}
+{tc}
+Q_start = 0.0459
+{extra}
+"#,
+        drag = -0.5 * t,
+        over = 1.5 * t,
+        back = -2.0 * t,
+        tc = tc_block("dynamic", 0.3),
+    )
+}
+
+#[test]
+fn crosses_speed_ratio_one_both_ways_at_three_torques() {
+    for t in [50.0, 150.0, 300.0] {
+        let r = run_with(&crossing_model(t, ""), &tight());
+        let e = &r.energy;
+        assert!(e.relative_residual.abs() < 1e-6, "{t} N m: {e:?}");
+        let sr = col(&r, "tc.SR");
+        let time = col(&r, "time");
+        // through the coupling point and beyond it, then back below it
+        let over = sr.iter().position(|s| *s > 1.0).expect("never over-runs");
+        let back = sr[over..].iter().position(|s| *s < 0.9).map(|k| k + over);
+        assert!(back.is_some(), "{t} N m: never back below SR 0.9");
+        let max_sr = sr.iter().fold(0.0f64, |a, b| a.max(*b));
+        let q = col(&r, "tc.Q");
+        let q_min = q.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        assert!(col(&r, "tc.P_loss").iter().all(|p| *p >= 0.0));
+        assert_eq!(*time.last().unwrap(), 12.0, "{t} N m: stopped early");
+        println!(
+            "{t} N m: SR 1 crossed at {:.3} s, max SR {max_sr:.3}, back below 0.9 at {:.3} s, \
+             min Q {q_min:.3e} m^3/s, {} steps, audit {:.2e}",
+            time[over],
+            time[back.unwrap()],
+            r.stats.steps,
+            e.relative_residual
+        );
+    }
+}
+
+#[test]
+fn the_reversal_band_is_narrow_enough_not_to_matter() {
+    // Q_eps 1e-6 (default) against 1e-7 m^3/s: the turbine speed over the whole crossing run
+    let a = run_with(&crossing_model(150.0, ""), &tight());
+    let b = run_with(&crossing_model(150.0, "Q_eps = 1e-7"), &tight());
+    let (wa, wb) = (col(&a, "tc.w_turbine"), col(&b, "tc.w_turbine"));
+    let worst = wa
+        .iter()
+        .zip(wb)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f64, f64::max);
+    let peak = wa.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    println!("turbine speed with Q_eps 1e-6 vs 1e-7: {worst:.3e} rad/s of {peak:.1}");
+    assert!(worst < 1e-5 * peak, "{worst} rad/s");
+}
+
+#[test]
+fn full_throttle_car_launch_runs_through_the_coupling_point() {
+    // the launch car with the converter, lock-up open: it used to stall the solver at 5.97 s
+    let p = examples_dir().join("converter/CarLaunchDynamic.toml");
+    let r = Model::from_file(&p)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .simulate()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(*col(&r, "time").last().unwrap(), 8.0);
+    assert!(r.energy.relative_residual.abs() < 1e-6, "{:?}", r.energy);
+    let sr = col(&r, "engagement.SR");
+    let open = col(&r, "engagement_freewheel.mode")
+        .iter()
+        .position(|m| *m == 2.0)
+        .expect("the stator freewheel never opens");
+    let sr_end = *sr.last().unwrap();
+    println!(
+        "freewheel opens at {:.3} s (SR {:.3}), SR at 8 s {sr_end:.4}, {} steps",
+        col(&r, "time")[open],
+        sr[open],
+        r.stats.steps
+    );
+    assert!(sr_end > 0.99 && sr_end < 1.01, "SR at the end {sr_end}");
+}

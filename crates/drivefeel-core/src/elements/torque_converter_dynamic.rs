@@ -31,7 +31,24 @@
 //! with the incidences at the three inlets (the arriving fluid's tangential speed minus the
 //! receiving blade's no-incidence speed at that radius, inlet angles `a_in`):
 //! `dv_p = c_s - (R_s w_p + v tan a_in,p)`, `dv_t = c_p - (R_p w_t + v tan a_in,t)`,
-//! `dv_s = c_t - (R_t w_s + v tan a_in,s)`. `sign(Q)` jumps at `Q = 0`: a root function marks it.
+//! `dv_s = c_t - (R_t w_s + v tan a_in,s)`.
+//!
+//! The shock loss reverses with the flow, and at `Q = 0` its pressure does not vanish (the
+//! blades still meet the fluid at incidence): `sign(Q)` makes it a Coulomb-like force on the
+//! torus flow. Near the coupling point with a freewheeling stator the pump head at zero flow
+//! lies inside `[-shock_0, shock_0]` and the exact law holds the flow in a sliding mode at
+//! `Q = 0`, which an integrator can only chatter through (the stall of issue 21: `Q ~ 1e-17`,
+//! a million steps). The reversal is therefore spread linearly over `|Q| < Q_eps`:
+//!
+//! ```text
+//! sign(Q) -> clamp(Q / Q_eps, -1, 1)         (Q_eps default 1e-6 m^3/s)
+//! ```
+//!
+//! Outside the band the law is exact; inside it the loss power `Q P_L` stays `>= 0`, and the
+//! sliding mode becomes a fast stable equilibrium `Q* = head Q_eps / shock_0` (time constant
+//! `(rho L_f / A) Q_eps / shock_0`, well below a millisecond), whose torque `rho Q* b_i` is
+//! what the exact law's stalled flow (no torque) differs by. `Params::steady` keeps the exact
+//! law (its flow is 0 where the band's would be `Q*`).
 //!
 //! Speeds are absolute (the fluid's angular momentum is taken in the ground frame); the housing
 //! flange carries no torque in this model: the stator reaction reaches ground through the
@@ -75,6 +92,7 @@ pub const KEYS: &[&str] = &[
     "temperature",
     "J_stator",
     "Q_start",
+    "Q_eps",
 ];
 
 /// The key of the initial torus flow (the speed key of the element's initial-speed rows).
@@ -133,6 +151,8 @@ pub struct Params {
     s: [f64; 3],
     j: [f64; 3],
     q_start: Option<f64>,
+    /// Half-width of the band where the shock loss reverses (m^3/s).
+    q_eps: f64,
 }
 
 /// Generalized forces of the fluid at one state.
@@ -172,6 +192,15 @@ fn positive(item: &Item, key: &str, unit: &str) -> Result<f64> {
     let v = item.opt_f64(key)?.ok_or_else(|| missing(item, key, unit))?;
     if !(v.is_finite() && v > 0.0) {
         return Err(item.err(Some(key), format!("must be > 0, found {v}")));
+    }
+    Ok(v)
+}
+
+/// `Q_eps` (m^3/s): positive, default 1e-6 (2e-5 of a 258 mm converter's stall flow).
+fn q_eps(item: &Item) -> Result<f64> {
+    let v = item.f64_or("Q_eps", 1e-6)?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(item.err(Some("Q_eps"), format!("must be > 0 (m^3/s), found {v}")));
     }
     Ok(v)
 }
@@ -245,6 +274,9 @@ pub fn check_given_keys(item: &Item) -> Result<()> {
     item.non_negative_or("C_friction", 0.0)?;
     density(item)?; // rho, or an oil at a temperature (850 kg/m^3 when neither is given)
     item.opt_f64(Q_START)?;
+    if item.has("Q_eps") {
+        q_eps(item)?;
+    }
     Ok(())
 }
 
@@ -271,6 +303,7 @@ impl Params {
         let c_f = item.non_negative_or("C_friction", 0.0)?;
         let rho = density(item)?;
         let q_start = item.opt_f64(Q_START)?;
+        let q_eps = q_eps(item)?;
         let p = Params {
             r,
             tan_out,
@@ -283,6 +316,7 @@ impl Params {
             s,
             j,
             q_start,
+            q_eps,
         };
         // The element's own mass block [diag(I); rho S; rho S'; rho L/A] must be positive
         // definite: its Schur complement on Q is rho L/A - sum (rho S_i)^2 / I_i.
@@ -357,7 +391,13 @@ impl Params {
         (b, c)
     }
 
+    /// The forces with the regularised reversal of the element (`Q_eps`).
     fn forces(&self, x: [f64; 4]) -> Forces {
+        self.forces_with(x, self.q_eps)
+    }
+
+    /// The forces with the shock loss's `sign(Q)` spread over `|Q| < eps` (`eps = 0`: exact).
+    fn forces_with(&self, x: [f64; 4], eps: f64) -> Forces {
         let [wp, wt, ws, q] = x;
         let [rp, rt, rs] = self.r;
         let v = q / self.area;
@@ -370,7 +410,9 @@ impl Params {
         ];
         let half = 0.5 * self.rho;
         let shock: f64 = (0..3).map(|k| self.c_sh[k] * half * dv[k] * dv[k]).sum();
-        let sign = if q > 0.0 {
+        let sign = if eps > 0.0 {
+            (q / eps).clamp(-1.0, 1.0)
+        } else if q > 0.0 {
             1.0
         } else if q < 0.0 {
             -1.0
@@ -473,7 +515,7 @@ impl Params {
             };
             [wp, wt, ws, q]
         };
-        let f = |q: f64| self.forces(state(q)).torus;
+        let f = |q: f64| self.forces_with(state(q), 0.0).torus;
         let rmax = self.r.iter().fold(0.0_f64, |a, b| a.max(*b));
         let scale = self.area * rmax * wp.abs().max(wt.abs());
         let q = if scale == 0.0 {
@@ -497,7 +539,7 @@ impl Params {
             }
         };
         let x = state(q);
-        let fs = self.forces(x);
+        let fs = self.forces_with(x, 0.0);
         let tau = [-fs.elem[0], -fs.elem[1], -fs.elem[2]];
         let consistent = if free { x[2] >= 0.0 } else { tau[2] >= 0.0 };
         Ok(SteadyState {
@@ -668,14 +710,6 @@ impl Element for DynamicConverter {
             self.rows[k].add_force(fs.elem[k], f);
         }
         self.rows[3].add_force(fs.torus, f);
-    }
-    fn n_roots(&self) -> usize {
-        1
-    }
-    fn roots(&self, c: &Ctx, _x: &[f64], r: &mut [f64]) {
-        // sign(Q) in the shock loss: a kink at Q = 0 (an exact zero nudged to the valid side)
-        let q = self.rows[3].dot(c.u);
-        r[0] = if q == 0.0 { f64::MIN_POSITIVE } else { q };
     }
     fn power(&self, c: &Ctx, _x: &[f64]) -> Power {
         let x = self.state(c.u);
