@@ -22,6 +22,7 @@ except ImportError as exc:  # pragma: no cover - only without a build
     ) from exc
 
 from drivefeel._core import ModelError, SimulationError
+from drivefeel.measured import Measurement, MeasurementError, read_measurement
 from drivefeel.model import Model, Param, load, loads
 from drivefeel.report import report
 from drivefeel.result import Result
@@ -32,6 +33,8 @@ from drivefeel.sweep import sweep, sweep_file
 __version__: str = _core.__version__
 
 __all__ = [
+    "Measurement",
+    "MeasurementError",
     "Model",
     "ModelError",
     "Param",
@@ -42,6 +45,7 @@ __all__ = [
     "load",
     "loads",
     "open_sweep",
+    "read_measurement",
     "report",
     "sensitivity",
     "sweep",
