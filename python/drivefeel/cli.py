@@ -221,6 +221,17 @@ def _add_compare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     )
     p.add_argument("--format", choices=PLOT_FORMATS, default="png", help="plot file format")
     _add_set(p, "of every experiment")
+    p.add_argument(
+        "--measured",
+        metavar="LOG",
+        type=Path,
+        help="a measured log (.mf4 or .csv) to overlay on ONE experiment and score "
+        "(docs/measured-data.md): writes compare.png, metrics.json, comparison.csv/md "
+        "(model, measured, difference per metric) and errors.csv (RMS and peak per channel)",
+    )
+    p.add_argument(
+        "--map", metavar="MAP.toml", type=Path, help="the channel map of --measured (required)"
+    )
     p.set_defaults(func=cmd_compare)
 
 
@@ -827,6 +838,8 @@ def _labels(paths: Sequence[Path]) -> list[str]:
 def cmd_compare(args: argparse.Namespace) -> int:
     from drivefeel import experiment
 
+    if args.measured is not None or args.map is not None:
+        return _compare_measured(args)
     if len(args.experiments) < 2:
         print("drivefeel compare: error: give at least two experiment files", file=sys.stderr)
         return EXIT_MODEL
@@ -871,6 +884,49 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(table)
     print()
     print(experiment.comparison_markdown(rows), end="")
+    print(f"wrote {', '.join(str(args.output / n) for n in writers)}")
+    return EXIT_OK
+
+
+def _compare_measured(args: argparse.Namespace) -> int:
+    """compare MODEL.toml --measured LOG --map MAP.toml: the logic is drivefeel.overlay's."""
+    from drivefeel import overlay
+
+    problem = (
+        "--measured needs --map MAP.toml"
+        if args.map is None
+        else "--map needs --measured LOG"
+        if args.measured is None
+        else "--measured takes exactly one experiment file"
+        if len(args.experiments) != 1
+        else _outdir_problem(args.output)
+    )
+    if problem is not None:
+        print(f"drivefeel compare: error: {problem}", file=sys.stderr)
+        return EXIT_MODEL
+    path = args.experiments[0]
+    model = _load(path, args)
+    if model.metrics_config is None:
+        print(f"drivefeel compare: error: {path} is not an experiment file", file=sys.stderr)
+        return EXIT_MODEL
+    c = overlay.compare(model, args.measured, args.map)
+    for w in c.result.warnings:
+        print(f"drivefeel compare: warning: {w}", file=sys.stderr)
+    writers: dict[str, Writer] = {
+        "metrics.json": lambda p: _write_json(p, overlay.metrics_json(c)),
+        "comparison.csv": lambda p: p.write_text(overlay.comparison_csv(c), "utf-8"),
+        "comparison.md": lambda p: p.write_text(overlay.comparison_markdown(c), "utf-8"),
+        "errors.csv": lambda p: p.write_text(overlay.errors_csv(c), "utf-8"),
+        f"compare.{args.format}": lambda p: overlay.figure(c, p, title=model.name),
+    }
+    try:
+        publish(args.output, writers)
+    except OSError as e:
+        print(f"drivefeel compare: error: cannot write to {args.output}: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    print(f"{model.name} against {args.measured}: offset {c.measurement.offset:+.4f} s, "
+          f"window [{c.window[0]:g}, {c.window[1]:g}] s")
+    print(overlay.comparison_markdown(c), end="")
     print(f"wrote {', '.join(str(args.output / n) for n in writers)}")
     return EXIT_OK
 

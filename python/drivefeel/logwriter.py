@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,8 @@ from drivefeel import unitconv
 from drivefeel.channelmap import ChannelMap, read_map
 
 Array = npt.NDArray[np.float64]
+#: The recording start stamped into the file's header (asammdf would put the wall clock).
+START = datetime(2026, 1, 1, tzinfo=UTC)
 
 
 def write_log(
@@ -64,6 +67,7 @@ def write_log(
     out = Path(path)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.mf4'}")
     mdf = MDF(version="4.10")
+    mdf.header.start_time = START  # fixed: only the file history's save time varies
     try:
         for hz, signals in groups.items():
             mdf.append(signals, comment=f"drivefeel write_log, {hz:g} Hz")
