@@ -58,17 +58,20 @@ def _read_mdf(path: Path, cmap: ChannelMap) -> Raw:
     except Exception as e:  # asammdf raises many kinds for a file that is no MDF
         raise measurement_error(path, f"not a readable MDF file: {e}") from None
     with mdf:
-        out: Raw = {}
+        where = {}
         for col, ch in cmap.channels.items():
-            where = mdf.channels_db.get(ch.name)
-            if not where:
+            found = mdf.channels_db.get(ch.name)
+            if not found:
                 raise _missing(path, cmap, ch, list(mdf.channels_db))
-            sig = mdf.get(ch.name, *where[0])
-            unit = str(sig.unit) if sig.unit else None
+            where[col] = (ch.name, *found[0])
+        # one select reads each data group once (get() would read a group per channel)
+        sigs = mdf.select(list(where.values()))
+        out: Raw = {}
+        for col, sig in zip(where, sigs, strict=True):
             out[col] = (
                 np.asarray(sig.timestamps, np.float64),
                 np.asarray(sig.samples, np.float64),
-                unit,
+                str(sig.unit) if sig.unit else None,
             )
     return out
 
