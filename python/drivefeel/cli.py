@@ -488,13 +488,19 @@ def _add_set(p: argparse.ArgumentParser, whose: str = "of the model") -> None:
         dest="sets",
         help=f"override a value {whose} by its path (docs/parameters.md), e.g. -s "
         "simulation.stop_time=5 -s 'driver.pedal=[[0, 0], [1, 0.3]]'; VALUE is TOML (a bare "
-        "word is a string); repeatable, the last one for a path wins; `drivefeel params "
-        "MODEL` lists the paths",
+        "word is a string); -s @FILE.toml: every '\"PATH\" = VALUE' line of that file (as "
+        "`drivefeel fit` writes fitted.toml); repeatable, the last one for a path wins; "
+        "`drivefeel params MODEL` lists the paths",
     )
 
 
 def _set_arg(text: str) -> str:
-    """`PATH=VALUE`: the shape is checked here, the value when the model is loaded."""
+    """`PATH=VALUE` or `@FILE`: the shape is checked here, the value (and the file) when the
+    model is loaded."""
+    if text.startswith("@"):
+        if not text[1:].strip():
+            raise argparse.ArgumentTypeError(f"{text!r}: expected @FILE.toml")
+        return text
     path, eq, _ = text.partition("=")
     if not eq or not path.strip():
         raise argparse.ArgumentTypeError(f"{text!r}: expected PATH=VALUE")
@@ -502,10 +508,14 @@ def _set_arg(text: str) -> str:
 
 
 def _load(path: Path, args: argparse.Namespace) -> drivefeel.Model:
-    """The model file with the command line's overrides (`-s`), each value read as TOML; a
-    value that is none is a ModelError, one line like every other."""
+    """The model file with the command line's overrides (`-s`), each value read as TOML, a
+    `@FILE` read as an overrides file (its errors name the file and line); a value that is
+    none is a ModelError, one line like every other."""
     overrides = []
     for text in args.sets:
+        if text.startswith("@"):
+            overrides += drivefeel.model.read_overrides(text[1:])
+            continue
         key, _, value = text.partition("=")
         try:
             overrides.append((key.strip(), _core.parse_value(value.strip()), "-s"))

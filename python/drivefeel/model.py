@@ -17,6 +17,8 @@ from drivefeel.result import Result
 Value = float | int | str | bool | Sequence[Any] | Mapping[str, Any]
 #: Overrides by path (docs/parameters.md): {"simulation.stop_time": 5.0, ...}.
 Params = Mapping[str, Value]
+#: Overrides by path, or a TOML file of them (`"path" = value` lines, as `drivefeel fit` writes).
+ParamsOrFile = Params | str | os.PathLike[str]
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,7 @@ class Model:
         output_interval: float | None = None,
         energy_audit: bool | None = None,
         max_output_mb: float | None = None,
-        params: Params | None = None,
+        params: ParamsOrFile | None = None,
     ) -> Result:
         """Run the model from its start to its stop time.
 
@@ -100,15 +102,18 @@ class Model:
             raw, model_name=self.name, file=self._inner.file, metrics_config=self._metrics
         )
 
-    def with_params(self, params: Params | None = None, /, **kwargs: Value) -> Model:
+    def with_params(self, params: ParamsOrFile | None = None, /, **kwargs: Value) -> Model:
         """A new model with overrides by path (docs/parameters.md) on top of this one's: the
-        model of an edited copy of its files. `params` maps paths to values; keyword arguments
+        model of an edited copy of its files. `params` maps paths to values (or names an
+        overrides file, `read_overrides`); keyword arguments
         name paths with `__` for the dots (`simulation__stop_time=5`). The last value for a
         path wins. Raises `drivefeel.ModelError` for an unknown path (naming the nearest) or a
         value the file would not take (naming the override)."""
-        items = _overrides(
-            {**(params or {}), **{k.replace("__", "."): v for k, v in kwargs.items()}}
-        )
+        named = {k.replace("__", "."): v for k, v in kwargs.items()}
+        if isinstance(params, str | os.PathLike):
+            items = _overrides(params) + _overrides(named)
+        else:
+            items = _overrides({**(params or {}), **named})
         return Model(self._inner.with_overrides(items), self._path)
 
     def params(self) -> list[Param]:
@@ -145,13 +150,15 @@ class Model:
         return model_html(self)
 
 
-def load(path: str | os.PathLike[str], params: Params | None = None) -> Model:
+def load(path: str | os.PathLike[str], params: ParamsOrFile | None = None) -> Model:
     """Read and compile a model file, with `params`: overrides by path of values of the file
-    and of the vehicle file an experiment names (docs/parameters.md).
+    and of the vehicle file an experiment names (docs/parameters.md), as a mapping or as the
+    path of a TOML file of `"path" = value` lines (`read_overrides`).
 
     Raises `drivefeel.ModelError` (a ValueError) naming the file, line, element and key when the
     file cannot be read, is not valid TOML or does not describe a valid model, or an override
-    names an unknown path or a value the file would not take.
+    names an unknown path or a value the file would not take (an override from a file is
+    named by that file and line), or the overrides file cannot be read.
     """
     return _load(path, _overrides(params or {}))
 
@@ -162,15 +169,66 @@ def _load(path: str | os.PathLike[str], overrides: list[tuple[str, Any, str]]) -
     return Model(_core.Model.load(p, overrides), p)
 
 
-def loads(text: str, file: str = "<string>", params: Params | None = None) -> Model:
+def loads(text: str, file: str = "<string>", params: ParamsOrFile | None = None) -> Model:
     """Compile a model from TOML text, with `params` as for `load`; `file` names it in error
     messages (and an experiment's vehicle file is found beside it)."""
     return Model(_core.Model.from_str(text, file, _overrides(params or {})), None)
 
 
-def _overrides(params: Params, origin: str = "params") -> list[tuple[str, Any, str]]:
-    """(path, value, origin) triples for the core; NumPy values become Python ones."""
+def _overrides(params: ParamsOrFile, origin: str = "params") -> list[tuple[str, Any, str]]:
+    """(path, value, origin) triples for the core; NumPy values become Python ones; a path is
+    an overrides file (`read_overrides`)."""
+    if isinstance(params, str | os.PathLike):
+        return read_overrides(params)
     return [(path, _plain(v), origin) for path, v in params.items()]
+
+
+def read_overrides(path: str | os.PathLike[str]) -> list[tuple[str, Any, str]]:
+    """The overrides of a TOML file of `"path" = value` lines (top-level keys, each a quoted
+    path: a bare dotted key would make tables) as (path, value, "FILE:LINE") triples, so that
+    an error of an override names the file and line it came from. Raises ModelError (one
+    line, naming the file) for a file that cannot be read, is no TOML or holds a key that is
+    no path."""
+    import tomllib
+
+    file = os.fspath(path)
+    try:
+        text = Path(file).read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+    except OSError as e:
+        raise _file_error(file, None, None, f"cannot read it: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise _file_error(file, None, None, f"not valid TOML: {e}") from None
+    lines = text.splitlines()
+    out = []
+    for key, value in data.items():
+        line = _key_line(lines, key)
+        if "." not in key:
+            raise _file_error(
+                file, line, key, 'not a path: write each override as "section.key" = value'
+            )
+        out.append((key, value, f"{file}:{line}" if line is not None else file))
+    return out
+
+
+def _file_error(file: str, line: int | None, key: str | None, message: str) -> _core.ModelError:
+    """The ModelError of an overrides file: 'FILE[:LINE]: overrides file error[ (key 'K')]: M'."""
+    where = f"{file}:{line}" if line is not None else file
+    what = f" (key '{key}')" if key is not None else ""
+    err = _core.ModelError(f"{where}: overrides file error{what}: {message}")
+    for attr, value in (("file", file), ("line", line), ("key", key), ("message", message)):
+        setattr(err, attr, value)
+    err.kind = "overrides"
+    return err
+
+
+def _key_line(lines: Sequence[str], key: str) -> int | None:
+    """The line (1-based) where the top-level `key` is set, quoted or bare."""
+    import re
+
+    k = re.escape(key)
+    pat = re.compile(rf"""^\s*("{k}"|'{k}'|{k})\s*[=.]""")
+    return next((i for i, line in enumerate(lines, 1) if pat.match(line)), None)
 
 
 def _plain(v: Any) -> Any:
