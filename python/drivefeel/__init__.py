@@ -22,6 +22,7 @@ except ImportError as exc:  # pragma: no cover - only without a build
     ) from exc
 
 from drivefeel._core import ModelError, SimulationError
+from drivefeel.fit import fit
 from drivefeel.measured import Measurement, MeasurementError, read_measurement
 from drivefeel.model import Model, Param, load, loads
 from drivefeel.report import report
@@ -42,6 +43,7 @@ __all__ = [
     "SimulationError",
     "Sweep",
     "__version__",
+    "fit",
     "load",
     "loads",
     "open_sweep",

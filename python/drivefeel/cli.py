@@ -716,6 +716,80 @@ def _sweep_sensitivity(s: drivefeel.Sweep) -> None:
     print(f"wrote {s.path / 'sensitivity.parquet'}, {s.path / 'sensitivity.png'}")
 
 
+# fit ---------------------------------------------------------------------------------------
+
+
+def _add_fit(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "fit",
+        help="fit model parameters to a measurement (least squares, with confidence)",
+        description=(
+            "Fit the parameters named in PARAMS.toml ([parameters]: paths with start and\n"
+            "bounds, or a factor on a table) so that MODEL.toml reproduces the measurement\n"
+            "LOG (MDF4 or CSV, read with the channel map MAP.toml and aligned by its [align])\n"
+            "on the channels of [fit] (each with its residual scale sigma, SI units) over the\n"
+            "window ([fit] window, else the map's): scipy.optimize.least_squares with bounds,\n"
+            "one simulation per evaluation (docs/fit.md). Prints the table and writes OUTDIR:\n"
+            "  fit.json      start, fitted, std error, 95 % interval, correlation, cost and RMS\n"
+            "                per channel before and after, simulations, wall time, scipy status\n"
+            "  fitted.toml   the fitted overrides, '\"PATH\" = VALUE' lines: drivefeel run\n"
+            "                MODEL -s @OUTDIR/fitted.toml, drivefeel.load(MODEL, params=...)\n"
+            "  overlay.png   per fitted channel: measured, model before, model fitted\n"
+            "Every path, bound, channel and the window are checked before the fit; a simulation\n"
+            "that fails during the fit stops it. Nothing is written unless the fit finishes."
+        ),
+        epilog=(
+            "exit status: 0 the fit ran (see its status line); 2 a bad model, parameters file,\n"
+            "map, measurement, channel or window, or a failed simulation; 1 cannot write."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("model", metavar="MODEL.toml", type=Path, help="the model (experiment) file")
+    p.add_argument("--measured", metavar="LOG", type=Path, required=True, help="the measurement")
+    p.add_argument("--map", metavar="MAP.toml", type=Path, required=True, help="its channel map")
+    p.add_argument("--params", metavar="PARAMS.toml", type=Path, required=True, help="what to fit")
+    p.add_argument(
+        "-o", "--output", metavar="OUTDIR", type=_dir_arg, required=True, help="output folder"
+    )
+    _add_set(p)
+    p.add_argument("--no-plot", action="store_true", help="do not write overlay.png")
+    p.set_defaults(func=cmd_fit)
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    from drivefeel.fit import fit, read_params
+    from drivefeel.measured import read_map, read_measurement
+
+    problem = _outdir_problem(args.output)
+    if problem is not None:
+        print(f"drivefeel fit: error: -o {str(args.output)!r}: {problem}", file=sys.stderr)
+        return EXIT_MODEL
+    model = _load(args.model, args)
+    spec = read_params(args.params, model)
+    cmap = read_map(args.map)
+    measurement = read_measurement(args.measured, map=cmap)
+    result = fit(model, measurement, spec, map=cmap)
+    header = [
+        f"fitted by drivefeel fit {args.model} --measured {args.measured} --params "
+        f"{args.params}: {result.message}",
+        f"use: drivefeel run {args.model} -s @{args.output / 'fitted.toml'} -o OUT",
+    ]
+    writers: dict[str, Writer] = {
+        "fit.json": lambda p: _write_json(p, {"model": str(args.model), **result.to_dict()}),
+        "fitted.toml": lambda p: p.write_text(result.to_toml(header), encoding="utf-8"),
+    }
+    if not args.no_plot:
+        writers["overlay.png"] = result.plot
+    try:
+        publish(args.output, writers, stale=["overlay.png"])
+    except OSError as e:
+        print(f"drivefeel fit: error: cannot write to {args.output}: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    print(result.summary())
+    print(f"wrote {', '.join(str(args.output / n) for n in writers)}")
+    return EXIT_OK
+
+
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (
     _add_run,
     _add_params,
@@ -727,6 +801,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _add_calibrate_tc_transient,
     _add_report,
     _add_sweep,
+    _add_fit,
 )
 
 
