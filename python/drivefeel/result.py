@@ -193,6 +193,30 @@ class Result(Mapping[str, Column]):
         _core.write_csv(p, list(self._names), [self._columns[n] for n in self._names])
         return p
 
+    def to_parquet(self, path: str | os.PathLike[str]) -> Path:
+        """Write all columns as Parquet, every row, with each column's unit in the field and
+        schema metadata, mode columns as integers and the events in the schema metadata
+        (`drivefeel.result_files.write_parquet`, docs/results.md)."""
+        from drivefeel import result_files
+
+        return result_files.write_parquet(self, path)
+
+    def to_mdf(self, path: str | os.PathLike[str]) -> Path:
+        """Write all columns as ASAM MDF4 (asammdf): `time` the master channel, each channel
+        with its unit, mode columns as integers, the events as MDF4 event blocks
+        (`drivefeel.result_files.write_mdf`, docs/results.md)."""
+        from drivefeel import result_files
+
+        return result_files.write_mdf(self, path)
+
+    def to_mat(self, path: str | os.PathLike[str]) -> Path:
+        """Write all columns as a Modelica result file in Dymola's `dsres` layout (MATLAB v4,
+        binTrans), each description "[unit]"; `drivefeel.result_files.read_mat` reads it back
+        (`drivefeel.result_files.write_mat`, docs/results.md)."""
+        from drivefeel import result_files
+
+        return result_files.write_mat(self, path)
+
     def plot(
         self,
         path: str | os.PathLike[str] | None = None,

@@ -130,17 +130,15 @@ def write_series(
     case: Mapping[str, Any],
 ) -> None:
     """One case's kept columns (float64, in the given order, "time" first) as Parquet, with
-    `drivefeel.units` and `drivefeel.case` in the schema metadata, atomically."""
-    import numpy as np
-    import pyarrow as pa
+    `drivefeel.units` and `drivefeel.case` in the schema metadata and each column's unit in
+    its field metadata (the table of `Result.to_parquet`, `result_files.arrow_table`, without
+    its integer columns), atomically."""
     import pyarrow.parquet as pq
 
-    arrays = [pa.array(np.asarray(v, dtype=np.float64)) for v in columns.values()]
-    meta = {
-        META_UNITS: json.dumps({k: units[k] for k in columns if k in units}),
-        META_CASE: json.dumps(finite(dict(case))),
-    }
-    table = pa.Table.from_arrays(arrays, names=list(columns)).replace_schema_metadata(meta)
+    from drivefeel.result_files import arrow_table
+
+    meta = {META_CASE: json.dumps(finite(dict(case)))}
+    table = arrow_table(columns, units, meta, integers=False)
     publish(path, lambda p: pq.write_table(table, p, compression="zstd", use_dictionary=False))
 
 
