@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import drivefeel
-from drivefeel import ModelError, SimulationError, _core
+from drivefeel import ModelError, SimulationError, _core, result_files
 
 EXIT_OK = 0
 EXIT_FAILURE = 1  # could not write the output
@@ -39,6 +39,8 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "Load MODEL.toml, simulate it from its start to its stop time, and write into "
             "OUTDIR:\n"
             "  result.csv     every result column, 'time' first, full float precision\n"
+            "                 (--results adds or replaces it by result.parquet, result.mf4,\n"
+            "                 result.mat: the same columns with their units)\n"
             "  summary.json   model name and file, row count, solver statistics, energy audit,\n"
             "                 event list, wall time of load and simulate (s)\n"
             "  plot.png       one subplot per quantity family (or plot.svg, see --format)\n"
@@ -72,6 +74,14 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "(with missing parents) if it does not exist",
     )
     _add_set(p)
+    p.add_argument(
+        "--results",
+        metavar="FORMATS",
+        default="csv",
+        help="comma-separated result file formats, any subset of csv, parquet, mf4, mat "
+        "(default csv): result.csv, result.parquet, result.mf4 (ASAM MDF4), result.mat "
+        "(Modelica/Dymola dsres); each with the columns' units but CSV (docs/results.md)",
+    )
     p.add_argument(
         "--no-plot",
         action="store_true",
@@ -756,6 +766,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"drivefeel run: error: -o {str(outdir)!r}: {problem}", file=sys.stderr)
         return EXIT_MODEL
 
+    formats, problem = _result_formats(args.results)
+    if problem is not None:
+        print(f"drivefeel run: error: --results {args.results!r}: {problem}", file=sys.stderr)
+        return EXIT_MODEL
+
     t0 = time.perf_counter()
     model = _load(args.model, args)
     t1 = time.perf_counter()
@@ -783,11 +798,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         "overrides": list(args.sets),
         "drivefeel_version": drivefeel.__version__,
     }
-    writers: dict[str, Writer] = {
-        "result.csv": result.to_csv,
-        "summary.json": lambda p: _write_json(p, summary),
-    }
+    writers: dict[str, Writer] = _result_writers(result, formats)
+    writers["summary.json"] = lambda p: _write_json(p, summary)
     stale = [f"plot.{fmt}" for fmt in PLOT_FORMATS] + ["metrics.json"]
+    stale += list(result_files.FILES.values())
     config = model.metrics_config
     if config is not None:
         values = result.metrics()
@@ -811,6 +825,42 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     print(f"wrote {', '.join(str(outdir / n) for n in writers)}")
     return EXIT_OK
+
+
+def _result_formats(text: str) -> tuple[list[str], str | None]:
+    """The formats of `--results` in the order given (duplicates dropped), or why not."""
+    formats = list(dict.fromkeys(f.strip().lower() for f in text.split(",")))
+    unknown = [f for f in formats if f not in result_files.FILES]
+    if unknown:
+        return [], f"unknown format {unknown[0]!r}; choose from {', '.join(result_files.FILES)}"
+    return formats, None
+
+
+def _result_writers(result: drivefeel.Result, formats: Sequence[str]) -> dict[str, Writer]:
+    """result.<suffix> -> its writer, for each format of `--results`."""
+    by_format: dict[str, Writer] = {
+        "csv": result.to_csv,
+        "parquet": result.to_parquet,
+        "mf4": result.to_mdf,
+        "mat": result.to_mat,
+    }
+    files = result_files.FILES
+    return {files[f]: _as_os_error(files[f], by_format[f]) for f in formats}
+
+
+def _as_os_error(name: str, write: Writer) -> Writer:
+    """`write`, its failures (a library's own exception too) raised as an OSError that names
+    the file: `publish` then leaves OUTDIR as it was and `cmd_run` exits 1 with one line."""
+
+    def guarded(path: Path) -> object:
+        try:
+            return write(path)
+        except OSError:
+            raise
+        except Exception as e:  # noqa: BLE001 - asammdf, pyarrow, scipy raise their own types
+            raise OSError(f"{name}: {' '.join(str(e).split())} ({type(e).__name__})") from e
+
+    return guarded
 
 
 def _labels(paths: Sequence[Path]) -> list[str]:
