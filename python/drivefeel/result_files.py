@@ -279,7 +279,8 @@ def read_mat(path: str | os.PathLike[str]) -> Trajectories:
     out = Trajectories()
     out.units, out.descriptions = {}, {}
     data_2 = np.asarray(m["data_2"] if layout == "binTrans" else m["data_2"].T, np.float64)
-    data_1 = np.asarray(m["data_1"] if layout == "binTrans" else m["data_1"].T, np.float64)
+    raw_1 = m.get("data_1", np.zeros((0, 2) if layout == "binTrans" else (2, 0)))
+    data_1 = np.asarray(raw_1 if layout == "binTrans" else raw_1.T, np.float64)
     time = np.ascontiguousarray(data_2[0])
     for name, desc, (block, col) in zip(names, descriptions, info, strict=True):
         if block == 0:

@@ -187,6 +187,23 @@ def test_mat_layout_read_by_hand(case: tuple[str, drivefeel.Result], tmp_path: P
     assert constants == ({"clutch.y"} if key == "dct" else set())
 
 
+def test_read_mat_reads_the_binnormal_layout(results: dict, tmp_path: Path) -> None:
+    """Dymola's "save as" layout: the same matrices untransposed, Aclass row 4 binNormal."""
+    from scipy.io import savemat
+
+    r = results["dct"]
+    m = loadmat(r.to_mat(tmp_path / "trans.mat"), chars_as_strings=False)
+    aclass = m["Aclass"].copy()
+    aclass[3, :9] = list("binNormal")
+    normal = {"Aclass": aclass}
+    normal |= {k: np.ascontiguousarray(m[k].T) for k in ("name", "description", "dataInfo")}
+    normal |= {k: np.ascontiguousarray(m[k].T) for k in ("data_1", "data_2")}
+    savemat(tmp_path / "normal.mat", normal, format="4")
+    back = read_mat(tmp_path / "normal.mat")
+    assert list(back) == r.names and back.units == r.units
+    assert all(same_bits(back[n], r[n]) for n in r)
+
+
 def test_read_mat_refuses_another_file(tmp_path: Path) -> None:
     from scipy.io import savemat
 
