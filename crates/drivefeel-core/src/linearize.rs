@@ -104,7 +104,7 @@ pub fn operating_point(
         _ => {
             sys.set_energy_audit(false);
             let mut y = sys.initial_state(t0, u0);
-            sys.handle_event(t0, &mut y, true, None)?;
+            sys.start_event(t0, &mut y)?;
             Ok((sys, y, t0))
         }
     }

@@ -204,7 +204,7 @@ fn run_inner(mut sys0: System, u0: &[f64], s: &Settings) -> Result<(SimResult, S
     sys0.set_energy_audit(s.energy_audit);
     let t0 = s.start_time;
     let mut y = sys0.initial_state(t0, u0);
-    let init = sys0.handle_event(t0, &mut y, true, None)?;
+    let init = sys0.start_event(t0, &mut y)?;
     let e_start = (sys0.kinetic_energy(&y[..sys0.n_u]), sys0.stored_energy(&y));
     let quads = Quads::new(&sys0, s, t0);
     let sys = RefCell::new(sys0);

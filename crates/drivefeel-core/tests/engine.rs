@@ -214,6 +214,44 @@ fn idle_controller_returns_to_idle_under_load() {
     assert!((tau_end - 20.0).abs() < 1e-6, "{tau_end}");
 }
 
+/// The I4 at idle with a constant load `load` (N m) on its gearbox input from the start.
+fn idle_loaded_from_the_start(load: f64, settled: bool) -> String {
+    idle_load_step(&format!("idle_settled = {settled}"), (2.0, 1e-9, 1e-10))
+        .replace("tau = \"load_step\"", &format!("tau = {}", -load))
+}
+
+/// `idle_settled`: the start trim sets the idle integral so that the crank does not
+/// accelerate against the load it meets at the start; the engine then stays at idle exactly
+/// and delivers the load from the first instant. Unsettled, the same start sags. A load beyond
+/// the engine's full-load torque at idle (108.6 N m) gives the end of the range: full torque.
+#[test]
+fn settled_start_holds_idle_against_the_start_load() {
+    let w_idle = 750.0 * RPM;
+    let worst = |r: &drivefeel_core::SimResult| {
+        col(r, "engine.w")
+            .iter()
+            .map(|w| (w - w_idle).abs())
+            .fold(0.0, f64::max)
+    };
+    let settled = run(&idle_loaded_from_the_start(20.0, true));
+    let tau = col(&settled, "engine.tau");
+    let (dev, tau_err) = (
+        worst(&settled),
+        tau.iter().map(|t| (t - 20.0).abs()).fold(0.0, f64::max),
+    );
+    let sag = worst(&run(&idle_loaded_from_the_start(20.0, false)));
+    println!(
+        "settled: |w - w_idle| <= {dev:.2e} rad/s, |tau - 20| <= {tau_err:.2e} N m; unsettled sag {:.1} rpm",
+        sag / RPM
+    );
+    assert!(dev < 1e-8, "{dev}");
+    assert!(tau_err < 1e-8, "{tau_err}");
+    assert!(sag > 1.0, "the unsettled start must sag: {sag}");
+    let over = run(&idle_loaded_from_the_start(200.0, true));
+    let tau0 = col(&over, "engine.tau")[0];
+    assert!((tau0 - 108.6).abs() < 1e-9, "start torque {tau0}");
+}
+
 /// Full pedal with a light load (a linear drag of 20 N m at 6500 rpm): the limiter holds the
 /// speed where the demand equals the load. Above 6500 rpm the tables are held at 187 and
 /// -65 N m, so `-65 + 252 (1 - x/20) = 20 (w_max + x)/w_max`, `x = w - w_max`.

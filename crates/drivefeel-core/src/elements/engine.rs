@@ -25,8 +25,14 @@
 //! are interpolated linearly and held constant outside their speed range. Above idle the PI
 //! output is negative (`v -> (kp + ki T_aw) e` while `f_idle = 0`), so the idle term is exactly
 //! zero there; at idle with a load the integral holds the torque with zero steady error.
+//!
+//! Start: the lagged torque at the demand; the integral at the value that makes the unloaded
+//! engine's torque zero at idle, or with `idle_settled = true` at the value that makes the
+//! crank's acceleration zero against the load it meets at the start (the hybrid layer's start
+//! trim: a car that has stood at idle in gear, its converter at stall or its open pack
+//! dragging, long enough for the governor to settle).
 
-use super::{Ctx, Element, Power};
+use super::{Ctx, Element, Power, StartTrim};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::signals::input;
@@ -192,6 +198,9 @@ pub struct Engine {
     w_given: bool,
     /// The lagged torque's start value if given (else the demand at the start speed).
     tau_start: Option<f64>,
+    /// Start the idle integral settled on the start load (`Element::start_trim`), not on the
+    /// unloaded engine.
+    idle_settled: bool,
 }
 
 /// What one evaluation of the demand law gives.
@@ -300,6 +309,7 @@ pub fn parse(
     let limiter = limiter(item, d)?;
     let w_start_given = item.opt_f64("w_start")?;
     let tau_start = item.opt_f64("tau_start")?;
+    let idle_settled = item.opt_bool("idle_settled")?.unwrap_or(false);
     item.finish(&["type", "name"])?;
 
     let f = net.flange(&item.name, "flange", Domain::Rotational, FlangeKind::Normal);
@@ -329,6 +339,7 @@ pub fn parse(
         w_start: w_start_given.unwrap_or(w_idle),
         w_given: w_start_given.is_some(),
         tau_start,
+        idle_settled,
     })))
 }
 
@@ -523,20 +534,15 @@ impl Engine {
     /// is at or below idle; else at 0. The torque starts at the demand (`tau_start` overrides
     /// it). The pedal and the torque factor are taken at their values when numbers, else at 0
     /// and 1 (a signal's start value is not known when the states are set).
-    fn start_states(&self, w: f64) -> (f64, f64, f64) {
-        // clamped as `pedal()` clamps them at run time (a Constant signal is not range-checked)
-        let start = |i: Input, signal: f64| match i {
-            Input::Const(x) => x.clamp(0.0, 1.0),
-            Input::Sig(_) => signal,
-        };
-        let (p, k_tq) = (start(self.pedal, 0.0), start(self.torque_factor, 1.0));
-        let d = self.map.as_ref().map_or(p, |m| m.eval(p));
+    fn start_states(&self, w: f64, integral: Option<f64>) -> (f64, f64, f64) {
+        let (p, k_tq, d) = self.start_inputs();
         let mut i0 = 0.0;
         if self.ki > 0.0 && w <= self.w_idle {
             let (tf, tm) = (self.full.eval(self.w_idle), self.mot.eval(self.w_idle));
             let f0 = if tf > tm { -tm / (tf - tm) } else { 0.0 };
             i0 = (f0 - d).clamp(0.0, 1.0 - d);
         }
+        let i0 = integral.unwrap_or(i0);
         let dem = self.demand(w, (p, k_tq), i0);
         let tau0 = self.tau_start.unwrap_or(dem.tau_d);
         match self.t_idle {
@@ -547,8 +553,20 @@ impl Engine {
 }
 
 impl Engine {
-    fn write_start(&self, w: f64, x: &mut [f64]) {
-        let (tau, i, tau_idle) = self.start_states(w);
+    /// Pedal, torque factor and demand fraction at the start: numbers as given, clamped as
+    /// `pedal()` clamps them at run time (a Constant signal is not range-checked); a signal's
+    /// start value is not known when the states are set: 0 and 1.
+    fn start_inputs(&self) -> (f64, f64, f64) {
+        let start = |i: Input, signal: f64| match i {
+            Input::Const(x) => x.clamp(0.0, 1.0),
+            Input::Sig(_) => signal,
+        };
+        let (p, k_tq) = (start(self.pedal, 0.0), start(self.torque_factor, 1.0));
+        (p, k_tq, self.map.as_ref().map_or(p, |m| m.eval(p)))
+    }
+
+    fn write_start(&self, w: f64, integral: Option<f64>, x: &mut [f64]) {
+        let (tau, i, tau_idle) = self.start_states(w, integral);
         (x[0], x[1]) = (tau, i);
         if self.t_idle.is_some() {
             x[2] = tau_idle;
@@ -570,10 +588,22 @@ impl Element for Engine {
         2 + usize::from(self.t_idle.is_some())
     }
     fn init_states(&self, x: &mut [f64]) {
-        self.write_start(self.w_start, x);
+        self.write_start(self.w_start, None, x);
     }
     fn init_states_at(&self, u0: &[f64], x: &mut [f64]) {
-        self.write_start(self.rel.dot(u0), x);
+        self.write_start(self.rel.dot(u0), None, x);
+    }
+    fn start_trim(&self, u0: &[f64]) -> Option<StartTrim> {
+        // `idle_settled`: the integral that holds the start load at the start speed
+        let d = self.start_inputs().2;
+        (self.idle_settled && self.ki > 0.0 && self.rel.dot(u0) <= self.w_idle).then(|| StartTrim {
+            row: self.rel.clone(),
+            lo: 0.0,
+            hi: 1.0 - d,
+        })
+    }
+    fn set_trim(&self, v: f64, u0: &[f64], x: &mut [f64]) {
+        self.write_start(self.rel.dot(u0), Some(v), x);
     }
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
         let w = self.rel.dot(c.u);

@@ -59,6 +59,14 @@ pub struct Power {
     pub source: f64,
 }
 
+/// What [`Element::start_trim`] asks for: the speed whose acceleration the trim zeroes and the
+/// range of the trimmed value.
+pub struct StartTrim {
+    pub row: Row,
+    pub lo: f64,
+    pub hi: f64,
+}
+
 pub trait Element: Send + Sync {
     fn clone_box(&self) -> Box<dyn Element>;
     fn name(&self) -> &str;
@@ -74,6 +82,15 @@ pub trait Element: Send + Sync {
     fn init_states_at(&self, _u0: &[f64], x: &mut [f64]) {
         self.init_states(x)
     }
+    /// A start value the hybrid layer trims after the initial event (hybrid/trim.rs): it
+    /// searches `[lo, hi]` for the value at which the acceleration along `row` is zero and
+    /// writes it with [`Element::set_trim`]. An idle governor that has settled on the load the
+    /// engine has at the start (a car standing in gear). Default: none.
+    fn start_trim(&self, _u0: &[f64]) -> Option<StartTrim> {
+        None
+    }
+    /// Writes the own states `x` for trim value `v` at the start velocities `u0`.
+    fn set_trim(&self, _v: f64, _u0: &[f64], _x: &mut [f64]) {}
     /// Add generalized forces to `f` and write the derivatives `dx` of the own states `x`; `dx`
     /// may be left unwritten when `c.derivs` is false.
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]);

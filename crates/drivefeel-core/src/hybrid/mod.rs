@@ -26,6 +26,7 @@ mod outputs;
 pub mod structure;
 #[cfg(test)]
 mod tests;
+mod trim;
 
 pub use outputs::OutputSrc;
 

@@ -45,6 +45,7 @@ pub const UNITS: &[(&str, &[(&str, &str)])] = &[
             ("limiter_band", "rad/s"),
             ("w_start", "rad/s"),
             ("tau_start", "N m"),
+            ("idle_settled", ""),
         ],
     ),
     (
