@@ -689,3 +689,176 @@ fn full_throttle_car_launch_runs_through_the_coupling_point() {
     );
     assert!(sr_end > 0.99 && sr_end < 1.01, "SR at the end {sr_end}");
 }
+
+/// The torus of the geometry tests: a 258 mm converter, inner diameter 120 mm (assumed).
+const GEOMETRY: &str =
+    "geometry = { D = 0.258, d = 0.12, core = 0.5, blockage = 0.9, stator_arc = 0.3 }";
+
+/// The launch model with its flow terms from `GEOMETRY` instead of keys.
+fn launch_from_geometry(geometry: &str) -> String {
+    let mut src = launch("dynamic", "");
+    for k in [
+        "R_impeller = 0.115\n",
+        "R_turbine = 0.07\n",
+        "R_stator = 0.065\n",
+        "S_impeller = 0\n",
+        "S_turbine = -0.0054\n",
+        "S_stator = 0.00035\n",
+        "A_flow = 0.0084\n",
+        "L_flow = 0.3\n",
+    ] {
+        assert!(src.contains(k), "{k}");
+        src = src.replace(k, "");
+    }
+    src.replace("rho = 850\n", &format!("rho = 850\n{geometry}\n"))
+}
+
+#[test]
+fn geometry_terms_match_their_closed_forms() {
+    use drivefeel_core::elements::torque_converter_geometry::Torus;
+    use std::f64::consts::PI;
+    let src = format!("[[element]]\ntype = \"T\"\nname = \"tc\"\n{GEOMETRY}\n");
+    let doc = drivefeel_core::spec::parse_document(&src, "g.toml").unwrap();
+    let (_, line, v) = doc.iter().find(|(k, _, _)| k == "element").unwrap();
+    let drivefeel_core::spec::V::Arr(a) = &v.v else {
+        panic!()
+    };
+    let drivefeel_core::spec::V::Table(t) = &a[0].v else {
+        panic!()
+    };
+    let item = drivefeel_core::spec::Item::new("g.toml", "element", *line, t);
+    let torus = Torus::from_item(&item.sub("geometry").unwrap().unwrap()).unwrap();
+    let (r_c, a_m, b, g) = (torus.r_c, torus.a_m, torus.b, torus.g);
+    assert!((r_c - 0.0945).abs() < 1e-15 && (b - 0.01725).abs() < 1e-15);
+    // constant blade angles: S_i = tan(a) a_m [r_c dtheta + a_m (sin t1 - sin t0)]
+    let tan = [0.3f64, -0.7, 0.5];
+    let d = torus.derive(tan.map(f64::atan), tan.map(f64::atan), RHO);
+    let arcs = [(PI + g, 2.0 * PI), (0.0, PI - g), (PI - g, PI + g)];
+    for k in 0..3 {
+        let (t0, t1) = arcs[k];
+        let s = tan[k] * a_m * (r_c * (t1 - t0) + a_m * (t1.sin() - t0.sin()));
+        assert!(
+            (d.s[k] - s).abs() < 1e-13 * s.abs(),
+            "S_{k}: {} vs {s}",
+            d.s[k]
+        );
+    }
+    assert!((d.lf - 2.0 * PI * a_m).abs() < 1e-15);
+    assert!((d.area - 0.9 * 2.0 * PI * r_c * b).abs() < 1e-15);
+    assert_eq!(d.r[0], r_c + a_m);
+    assert!((d.r[1] - (r_c - a_m * g.cos())).abs() < 1e-15 && d.r[2] == d.r[1]);
+    // the loop's fluid: rho beta (2 pi)^2 b a_m (r_c^3 + 3 r_c a_m^2 / 2)
+    let j_loop = RHO * 0.9 * (2.0 * PI).powi(2) * b * a_m * (r_c.powi(3) + 1.5 * r_c * a_m * a_m);
+    let j_sum: f64 = d.j_fluid.iter().sum();
+    assert!(
+        (j_sum - j_loop).abs() < 1e-12 * j_loop,
+        "{j_sum} vs {j_loop}"
+    );
+    println!(
+        "258 mm torus: R = {:?} m, A = {:.5} m^2, L = {:.4} m, J_fluid = {:?} kg m^2",
+        d.r, d.area, d.lf, d.j_fluid
+    );
+}
+
+#[test]
+fn a_converter_from_geometry_runs_as_the_same_converter_from_keys() {
+    use drivefeel_core::elements::torque_converter_geometry::Torus;
+    let geo = launch_from_geometry(GEOMETRY);
+    let a = run_with(&geo, &tight());
+    assert!(a.energy.relative_residual.abs() < 1e-6, "{:?}", a.energy);
+    // the same numbers given as keys: the same run to the bit
+    let src = format!("[[element]]\ntype = \"T\"\nname = \"tc\"\n{GEOMETRY}\n");
+    let doc = drivefeel_core::spec::parse_document(&src, "g.toml").unwrap();
+    let drivefeel_core::spec::V::Arr(arr) = &doc[0].2.v else {
+        panic!()
+    };
+    let drivefeel_core::spec::V::Table(t) = &arr[0].v else {
+        panic!()
+    };
+    let item = drivefeel_core::spec::Item::new("g.toml", "element", 1, t);
+    let torus = Torus::from_item(&item.sub("geometry").unwrap().unwrap()).unwrap();
+    let deg = |a: [f64; 3]| a.map(|x: f64| x.to_radians());
+    let d = torus.derive(deg(A_IN), deg(A_OUT), RHO);
+    let mut keys = launch("dynamic", "");
+    let repl = [
+        ("R_impeller = 0.115", format!("R_impeller = {:e}", d.r[0])),
+        ("R_turbine = 0.07", format!("R_turbine = {:e}", d.r[1])),
+        ("R_stator = 0.065", format!("R_stator = {:e}", d.r[2])),
+        ("S_impeller = 0", format!("S_impeller = {:e}", d.s[0])),
+        ("S_turbine = -0.0054", format!("S_turbine = {:e}", d.s[1])),
+        ("S_stator = 0.00035", format!("S_stator = {:e}", d.s[2])),
+        ("A_flow = 0.0084", format!("A_flow = {:e}", d.area)),
+        ("L_flow = 0.3", format!("L_flow = {:e}", d.lf)),
+        (
+            "J_impeller = 0.109",
+            format!("J_impeller = {:e}", J[0] + d.j_fluid[0]),
+        ),
+        (
+            "J_turbine = 0.056",
+            format!("J_turbine = {:e}", J[1] + d.j_fluid[1]),
+        ),
+        (
+            "J_stator = 0.01",
+            format!("J_stator = {:e}", J[2] + d.j_fluid[2]),
+        ),
+    ];
+    for (old, new) in &repl {
+        assert!(keys.contains(old), "{old}");
+        keys = keys.replacen(old, new, 1);
+    }
+    let b = run_with(&keys, &tight());
+    for c in ["tc.w_turbine", "tc.Q", "tc.tau_turbine"] {
+        assert_eq!(col(&a, c), col(&b, c), "{c}");
+    }
+}
+
+#[test]
+fn bad_geometry_names_the_key() {
+    let cases = [
+        (
+            GEOMETRY.replace("d = 0.12", "d = 0.3"),
+            "geometry.d",
+            "flow area",
+        ),
+        (
+            GEOMETRY.replace("core = 0.5", "core = 1.0"),
+            "geometry.core",
+            "flow area",
+        ),
+        (
+            GEOMETRY.replace("blockage = 0.9", "blockage = 0"),
+            "geometry.blockage",
+            "(0, 1]",
+        ),
+        (
+            GEOMETRY.replace("D = 0.258", "D = -0.258"),
+            "geometry.D",
+            "> 0",
+        ),
+        (
+            GEOMETRY.replace("stator_arc = 0.3", "statorarc = 0.3"),
+            "geometry.statorarc",
+            "",
+        ),
+        (
+            format!("{GEOMETRY}\nA_flow = 0.0084"),
+            "A_flow",
+            "follows from 'geometry'",
+        ),
+    ];
+    for (geometry, key, msg) in cases {
+        let src = launch_from_geometry(&geometry);
+        let e = match Model::from_str(&src, "tc.toml") {
+            Err(e) => e,
+            Ok(_) => panic!("accepted a bad geometry ({key})"),
+        };
+        let text = e.to_string();
+        assert!(text.contains(msg), "{text}");
+        assert_eq!(e.key.as_deref(), Some(key), "{text}");
+        assert_eq!(e.element.as_deref(), Some("tc"), "{text}");
+        assert!(
+            e.line.is_some() && e.file.as_deref() == Some("tc.toml"),
+            "{text}"
+        );
+    }
+}

@@ -29,6 +29,7 @@ pub mod spring_damper;
 pub mod switching;
 pub mod torque_converter;
 pub mod torque_converter_dynamic;
+pub mod torque_converter_geometry;
 pub mod torsional_damper;
 pub mod tyre;
 

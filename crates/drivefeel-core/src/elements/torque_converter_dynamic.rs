@@ -93,6 +93,7 @@ pub const KEYS: &[&str] = &[
     "J_stator",
     "Q_start",
     "Q_eps",
+    "geometry",
 ];
 
 /// The key of the initial torus flow (the speed key of the element's initial-speed rows).
@@ -277,31 +278,75 @@ pub fn check_given_keys(item: &Item) -> Result<()> {
     if item.has("Q_eps") {
         q_eps(item)?;
     }
+    if let Some(g) = item.sub("geometry")? {
+        super::torque_converter_geometry::Torus::from_item(&g)?;
+    }
     Ok(())
+}
+
+/// Exit radii, coupling terms, flow area and streamline length given as keys.
+fn flow_terms(item: &Item) -> Result<([f64; 3], [f64; 3], f64, f64)> {
+    let mut r = [0.0; 3];
+    let mut s = [0.0; 3];
+    for (k, n) in NAMES.iter().enumerate() {
+        r[k] = positive(item, &format!("R_{n}"), "m")?;
+        s[k] = finite_or(item, &format!("S_{n}"), 0.0)?;
+    }
+    let area = positive(item, "A_flow", "m^2")?;
+    let lf = positive(item, "L_flow", "m")?;
+    Ok((r, s, area, lf))
+}
+
+/// The same terms from `geometry = { ... }` (torque_converter_geometry.rs); the keys it
+/// replaces must not be given beside it.
+fn from_geometry(
+    item: &Item,
+    g: &Item,
+    (tan_in, tan_out): ([f64; 3], [f64; 3]),
+    rho: f64,
+) -> Result<super::torque_converter_geometry::Derived> {
+    let replaced = NAMES
+        .iter()
+        .flat_map(|n| [format!("R_{n}"), format!("S_{n}")])
+        .chain(["A_flow".to_string(), "L_flow".to_string()]);
+    for k in replaced {
+        if item.has(&k) {
+            return Err(item.err(
+                Some(&k),
+                format!("'{k}' follows from 'geometry' here: give one or the other"),
+            ));
+        }
+    }
+    let torus = super::torque_converter_geometry::Torus::from_item(g)?;
+    Ok(torus.derive(tan_in.map(f64::atan), tan_out.map(f64::atan), rho))
 }
 
 impl Params {
     /// Reads and checks the parameters of `item` (does not reject unknown keys: the caller's
     /// [`Item::finish`] does, knowing which other keys it accepts).
     pub fn from_item(item: &Item) -> Result<Params> {
-        let mut r = [0.0; 3];
         let mut tan_out = [0.0; 3];
         let mut tan_in = [0.0; 3];
         let mut c_sh = [0.0; 3];
-        let mut s = [0.0; 3];
         let mut j = [0.0; 3];
         for (k, n) in NAMES.iter().enumerate() {
-            r[k] = positive(item, &format!("R_{n}"), "m")?;
             tan_out[k] = angle(item, &format!("alpha_{n}"), None)?;
             tan_in[k] = angle(item, &format!("alpha_in_{n}"), Some(0.0))?;
             c_sh[k] = item.non_negative_or(&format!("C_shock_{n}"), 1.0)?;
-            s[k] = finite_or(item, &format!("S_{n}"), 0.0)?;
             j[k] = positive(item, &format!("J_{n}"), "kg m^2")?;
         }
-        let area = positive(item, "A_flow", "m^2")?;
-        let lf = positive(item, "L_flow", "m")?;
-        let c_f = item.non_negative_or("C_friction", 0.0)?;
         let rho = density(item)?;
+        let (r, s, area, lf) = match item.sub("geometry")? {
+            Some(g) => {
+                let d = from_geometry(item, &g, (tan_in, tan_out), rho)?;
+                for k in 0..3 {
+                    j[k] += d.j_fluid[k]; // the metal parts plus the fluid they hold
+                }
+                (d.r, d.s, d.area, d.lf)
+            }
+            None => flow_terms(item)?,
+        };
+        let c_f = item.non_negative_or("C_friction", 0.0)?;
         let q_start = item.opt_f64(Q_START)?;
         let q_eps = q_eps(item)?;
         let p = Params {
