@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from drivefeel._core import ModelError
+from drivefeel.errors import key_lines, line_of, located
 
 TOP_KEYS = ("channels", "align", "grid", "window")
 ALIGN_KEYS = ("channel", "threshold", "band", "offset")
@@ -44,18 +44,7 @@ def measurement_error(
     file: str | os.PathLike[str] | None, message: str, line: int | None = None, key: str = ""
 ) -> MeasurementError:
     """'FILE:LINE: measurement error (key 'K'): MESSAGE', with the parts that are known."""
-    where = "" if file is None else f"{file}:{line}: " if line is not None else f"{file}: "
-    what = f" (key '{key}')" if key else ""
-    err = MeasurementError(f"{where}measurement error{what}: {message}")
-    for attr, value in (
-        ("file", None if file is None else str(file)),
-        ("line", line),
-        ("key", key),
-        ("kind", "measurement"),
-        ("message", message),
-    ):
-        setattr(err, attr, value)
-    return err
+    return located(MeasurementError, "measurement", message, file, line, key)
 
 
 @dataclass(frozen=True)
@@ -95,7 +84,7 @@ class ChannelMap:
 
     def line(self, key: str) -> int | None:
         """Line of a key of the map file ('channels.chassis.v', 'grid'), if known."""
-        return self.lines.get(key)
+        return line_of(self.lines, key)
 
     def error(self, message: str, key: str = "") -> MeasurementError:
         """A MeasurementError at `key` of this map (its file and line)."""
@@ -127,28 +116,6 @@ def read_map(path: str | os.PathLike[str]) -> ChannelMap:
     return _Reader(str(p), key_lines(text)).map(data)
 
 
-_HEADER = re.compile(r"^\s*\[\s*([^\]]+?)\s*\]\s*(#.*)?$")
-_KEY = re.compile(r'^\s*("(?:[^"\\]|\\.)*"|[A-Za-z0-9_.-]+)\s*=')
-
-
-def key_lines(text: str) -> dict[str, int]:
-    """{'table.key': line} of every `key = ...` line of a flat TOML text (tables one level
-    deep, as a map file is); quoted keys unquoted. Good enough to point errors at a line."""
-    out: dict[str, int] = {}
-    table = ""
-    for i, raw in enumerate(text.splitlines(), 1):
-        h = _HEADER.match(raw)
-        if h:
-            table = h.group(1).strip().strip('"')
-            out.setdefault(table, i)
-            continue
-        k = _KEY.match(raw)
-        if k:
-            key = k.group(1).strip('"')
-            out.setdefault(f"{table}.{key}" if table else key, i)
-    return out
-
-
 class _Reader:
     """Checks a parsed map and builds the ChannelMap; every error names file, line and key."""
 
@@ -156,7 +123,7 @@ class _Reader:
         self.file, self.lines = file, lines
 
     def fail(self, key: str, message: str) -> MeasurementError:
-        return measurement_error(self.file, message, self.lines.get(key), key)
+        return measurement_error(self.file, message, line_of(self.lines, key), key)
 
     def map(self, data: Mapping[str, Any]) -> ChannelMap:
         for key in data:

@@ -9,7 +9,6 @@ scheme for Sobol indices, first and total order: N (D + 2) cases).
 
 from __future__ import annotations
 
-import difflib
 import itertools
 import math
 import tomllib
@@ -20,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from drivefeel._core import ModelError
+from drivefeel.errors import nearest  # noqa: F401 - designs.nearest, as sweep.py uses it
 
 DESIGNS = ("grid", "list", "lhs", "sobol", "saltelli")
 SAMPLED = ("lhs", "sobol", "saltelli")
@@ -39,12 +39,6 @@ def error(source: str, key: str, message: str) -> SweepError:
     err = SweepError(f"{source}: sweep error (key '{key}'): {message}")
     err.file, err.key, err.message, err.kind, err.line = source, key, message, "sweep", None
     return err
-
-
-def nearest(word: str, choices: Sequence[str]) -> str:
-    """ "; did you mean 'x'?" for the closest choice, or nothing."""
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    return f"; did you mean '{close[0]}'?" if close else ""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import time
 import tomllib
 from collections import OrderedDict
@@ -33,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from drivefeel import _core
-from drivefeel.designs import nearest
+from drivefeel.errors import key_lines, line_of, located, nearest
 from drivefeel.measured import Measurement, on_grid
 
 if TYPE_CHECKING:
@@ -61,10 +60,7 @@ class FitError(_core.ModelError):
 
 def error(source: str, key: str, message: str, line: int | None = None) -> FitError:
     """A FitError shaped like every other drivefeel error."""
-    where = f"{source}:{line}" if line is not None else source
-    err = FitError(f"{where}: fit error (key '{key}'): {message}")
-    err.file, err.key, err.message, err.kind, err.line = source, key, message, "fit", line
-    return err
+    return located(FitError, "fit", message, source, line, key)
 
 
 # The parameters file ---------------------------------------------------------------------
@@ -115,11 +111,12 @@ class FitSpec:
     x_scale: float | list[float] | str = 1.0
     diff_step: float = DIFF_STEP
     source: str = "params"
-    text: str | None = field(default=None, repr=False)  #: the file's text, for error lines
+    #: {key: line} of the file (`errors.key_lines`), for the line of an error
+    lines: Mapping[str, int] = field(default_factory=dict, repr=False)
 
     def error(self, key: str, message: str) -> FitError:
         """A FitError at `key` of the parameters file (with its line when known)."""
-        return error(self.source, key, message, _line_of(self.text, key))
+        return error(self.source, key, message, line_of(self.lines, key))
 
 
 def read_params(source: str | os.PathLike[str] | Mapping[str, Any], model: Model) -> FitSpec:
@@ -127,23 +124,21 @@ def read_params(source: str | os.PathLike[str] | Mapping[str, Any], model: Model
     every path exists and holds a number (or, for a factor, a table, list or number), every
     start lies within its bounds, lo < hi; channels have sigma > 0. No simulation runs."""
     if isinstance(source, Mapping):
-        return _spec(source, model, "params", None)
+        return _spec(source, model, "params", {})
     path = Path(source)
     try:
         text = path.read_text(encoding="utf-8")
         data = tomllib.loads(text)
     except OSError as e:
-        raise error(
-            str(path), "fit", f"cannot read the parameters file: {e.strerror or e}"
-        ) from None
+        raise error(str(path), "", f"cannot read the parameters file: {e.strerror or e}") from None
     except tomllib.TOMLDecodeError as e:
-        raise error(str(path), "fit", f"not valid TOML: {e}") from None
-    return _spec(data, model, str(path), text)
+        raise error(str(path), "", f"not valid TOML: {e}") from None
+    return _spec(data, model, str(path), key_lines(text))
 
 
-def _spec(data: Mapping[str, Any], model: Model, source: str, text: str | None) -> FitSpec:
+def _spec(data: Mapping[str, Any], model: Model, source: str, lines: Mapping[str, int]) -> FitSpec:
     def fail(key: str, message: str) -> FitError:
-        return error(source, key, message, _line_of(text, key))
+        return error(source, key, message, line_of(lines, key))
 
     for k in data:
         if k not in ("fit", "parameters"):
@@ -167,7 +162,7 @@ def _spec(data: Mapping[str, Any], model: Model, source: str, text: str | None) 
         x_scale=_x_scale(fit.get("x_scale", 1.0), len(params), fail),
         diff_step=_positive(fit.get("diff_step", DIFF_STEP), "fit.diff_step", fail),
         source=source,
-        text=text,
+        lines=lines,
     )
 
 
@@ -231,7 +226,7 @@ def _param(path: Any, v: Any, values: Mapping[str, Any], fail: Fail) -> FitParam
     """One `[parameters]` entry, checked against the model's value at the path."""
     key = f"parameters.{path}"
     if path not in values:
-        close = _close(str(path), list(values))
+        close = nearest(str(path), list(values), n=3, cutoff=0.6)
         raise fail(key, f"the model has no path '{path}'{close}")
     if not isinstance(v, Mapping):
         raise fail(key, "must be a table: { start = X, bounds = [LO, HI] } or { factor = ... }")
@@ -257,13 +252,6 @@ def _param(path: Any, v: Any, values: Mapping[str, Any], fail: Fail) -> FitParam
         raise fail(key, f"the model's value is {value!r}, not a number: fit a factor on it")
     start, bounds = _start_bounds(v, float(value), key, fail)
     return FitParam(str(path), start, bounds)
-
-
-def _close(path: str, paths: Sequence[str]) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(path, paths, n=3, cutoff=0.6)
-    return f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
 
 
 def _column(value: Any, column: Any, key: str, fail: Fail) -> int | None:
@@ -315,39 +303,6 @@ def _scaled(base: Any, x: float, column: int | None) -> Any:
     if column is None:
         return [float(b) * x for b in base]
     return [[float(c) * x if j == column else c for j, c in enumerate(r)] for r in base]
-
-
-def _line_of(text: str | None, key: str) -> int | None:
-    """The line of the parameters file that sets `key` (None if not found): a parameter's
-    entry under [parameters], a key or channel under [fit], else a table's header."""
-    if text is None:
-        return None
-    lines = text.splitlines()
-    section, _, rest = key.partition(".")
-    header = _find(lines, re.compile(rf"^\s*\[{re.escape(section)}\]"), 0)
-    if not rest or header is None:
-        return header
-    if section == "fit":
-        sub, _, name = rest.partition(".")
-        needles = [name] if sub == "channels" and name else [sub]
-    else:  # a path's entry: the longest prefix of `rest` that the file quotes
-        parts = rest.split(".")
-        needles = [".".join(parts[:k]) for k in range(len(parts), 0, -1)]
-    for needle in needles:
-        pat = re.compile(rf'(^|[{{,\s])("{re.escape(needle)}"|{re.escape(needle)})\s*=')
-        line = _find(lines, pat, header)
-        if line is not None:
-            return line
-    return header
-
-
-def _find(lines: Sequence[str], pat: re.Pattern[str], after: int) -> int | None:
-    """The 1-based number of the first line after line `after` that `pat` finds (comments
-    left out)."""
-    for i in range(after, len(lines)):
-        if pat.search(lines[i].split("#", 1)[0]):
-            return i + 1
-    return None
 
 
 # The fit ----------------------------------------------------------------------------------

@@ -5,7 +5,6 @@ increasing time, finite values. Conversion and resampling: `drivefeel.measured`.
 
 from __future__ import annotations
 
-import difflib
 import re
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import numpy.typing as npt
 
 from drivefeel import unitconv
 from drivefeel.channelmap import Channel, ChannelMap, MeasurementError, measurement_error
+from drivefeel.errors import nearest
 
 Array = npt.NDArray[np.float64]
 Raw = dict[str, tuple[Array, Array, str | None]]  # column -> (time s, values, file unit)
@@ -38,8 +38,7 @@ def read_raw(path: Path, cmap: ChannelMap) -> Raw:
 
 
 def _missing(path: Path, cmap: ChannelMap, ch: Channel, names: list[str]) -> MeasurementError:
-    near = difflib.get_close_matches(ch.name, names, n=3, cutoff=0.4)
-    hint = f"; nearest: {', '.join(near)}" if near else ""
+    hint = nearest(ch.name, names, n=3, cutoff=0.4)
     return measurement_error(
         cmap.file or path,
         f"{path} has no channel '{ch.name}' (for '{ch.column}'){hint}",

@@ -7,7 +7,6 @@ Docs: docs/measured-data.md. Map files: `drivefeel.channelmap`; units: `drivefee
 
 from __future__ import annotations
 
-import difflib
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -25,6 +24,7 @@ from drivefeel.channelmap import (
     measurement_error,
     read_map,
 )
+from drivefeel.errors import nearest
 from drivefeel.logreader import read_raw
 
 __all__ = [
@@ -280,8 +280,7 @@ def _check_columns(cmap: ChannelMap, units: Mapping[str, str]) -> None:
     """Every map key must be a column of the model (`units` holds the model's columns)."""
     for col in cmap.channels:
         if col not in units:
-            near = difflib.get_close_matches(col, list(units), n=3, cutoff=0.6)
-            hint = f"; nearest: {', '.join(near)}" if near else ""
+            hint = nearest(col, list(units), n=3, cutoff=0.6)
             raise cmap.error(f"'{col}' is not a column of the model{hint}", f"channels.{col}")
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from drivefeel import _core
+from drivefeel.errors import key_lines, line_of, located
 from drivefeel.metrics import ConfigError, MetricsConfig
 from drivefeel.modes import Linearization, ModalResult, analyse
 from drivefeel.result import Result
@@ -199,10 +200,10 @@ def read_overrides(path: str | os.PathLike[str]) -> list[tuple[str, Any, str]]:
         raise _file_error(file, None, None, f"cannot read it: {e.strerror or e}") from None
     except tomllib.TOMLDecodeError as e:
         raise _file_error(file, None, None, f"not valid TOML: {e}") from None
-    lines = text.splitlines()
+    lines = key_lines(text)
     out = []
     for key, value in data.items():
-        line = _key_line(lines, key)
+        line = line_of(lines, key)
         if "." not in key:
             raise _file_error(
                 file, line, key, 'not a path: write each override as "section.key" = value'
@@ -213,22 +214,7 @@ def read_overrides(path: str | os.PathLike[str]) -> list[tuple[str, Any, str]]:
 
 def _file_error(file: str, line: int | None, key: str | None, message: str) -> _core.ModelError:
     """The ModelError of an overrides file: 'FILE[:LINE]: overrides file error[ (key 'K')]: M'."""
-    where = f"{file}:{line}" if line is not None else file
-    what = f" (key '{key}')" if key is not None else ""
-    err = _core.ModelError(f"{where}: overrides file error{what}: {message}")
-    for attr, value in (("file", file), ("line", line), ("key", key), ("message", message)):
-        setattr(err, attr, value)
-    err.kind = "overrides"
-    return err
-
-
-def _key_line(lines: Sequence[str], key: str) -> int | None:
-    """The line (1-based) where the top-level `key` is set, quoted or bare."""
-    import re
-
-    k = re.escape(key)
-    pat = re.compile(rf"""^\s*("{k}"|'{k}'|{k})\s*[=.]""")
-    return next((i for i, line in enumerate(lines, 1) if pat.match(line)), None)
+    return located(_core.ModelError, "overrides file", message, file, line, key)
 
 
 def _plain(v: Any) -> Any:

@@ -232,6 +232,19 @@ def test_overrides_file_errors_name_the_file_and_line(tmp_path: Path) -> None:
         drivefeel.load(MODEL, params=f)
 
 
+def test_an_override_after_a_table_over_several_lines_is_named_by_its_line(tmp_path: Path):
+    """A row of a multi-line array alone on its line (`[20.0, 0.13]`) is no table header."""
+    f = tmp_path / "o.toml"
+    f.write_text(
+        '"engagement.mu_pos" = [\n  [0.0, 0.11],\n  [20.0, 0.13]\n]\n"engine.idle_rpm" = -5\n',
+        "utf-8",
+    )
+    with pytest.raises(
+        drivefeel.ModelError, match=rf"'engine.idle_rpm' \(from {re.escape(str(f))}:5\)"
+    ):
+        drivefeel.load(MODEL, params=f)
+
+
 def test_the_parameters_file_is_checked_before_any_simulation() -> None:
     model = drivefeel.load(MODEL)
     spec = read_params(PARAMS, model)

@@ -176,7 +176,7 @@ def _bad_map(tmp_path: Path, **changes: str) -> Path:
 BAD = {
     "missing channel": (
         {'name = "VehSpd"': 'name = "VehSpeed"'},
-        ["bad.map.toml:26:", "channels.chassis.v", "'VehSpeed'", "nearest: VehSpd"],
+        ["bad.map.toml:26:", "channels.chassis.v", "'VehSpeed'", "did you mean 'VehSpd'"],
     ),
     "unit that cannot convert": (
         {
