@@ -1059,8 +1059,10 @@ def _compare_measured(args: argparse.Namespace) -> int:
     except OSError as e:
         print(f"drivefeel compare: error: cannot write to {args.output}: {e}", file=sys.stderr)
         return EXIT_FAILURE
-    print(f"{model.name} against {args.measured}: offset {c.measurement.offset:+.4f} s, "
-          f"window [{c.window[0]:g}, {c.window[1]:g}] s")
+    print(
+        f"{model.name} against {args.measured}: offset {c.measurement.offset:+.4f} s, "
+        f"window [{c.window[0]:g}, {c.window[1]:g}] s"
+    )
     print(overlay.comparison_markdown(c), end="")
     print(f"wrote {', '.join(str(args.output / n) for n in writers)}")
     return EXIT_OK
