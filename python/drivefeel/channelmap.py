@@ -116,6 +116,21 @@ def read_map(path: str | os.PathLike[str]) -> ChannelMap:
     return _Reader(str(p), key_lines(text)).map(data)
 
 
+def as_map(spec: Any, who: str = "channel_map") -> ChannelMap:
+    """A ChannelMap from a ChannelMap, the path of a map file (`read_map`) or a dict shaped
+    like one (`ChannelMap.from_dict`); `who` names the argument in the error for anything
+    else."""
+    if isinstance(spec, ChannelMap):
+        return spec
+    if isinstance(spec, str | os.PathLike):
+        return read_map(spec)
+    if isinstance(spec, Mapping):
+        return ChannelMap.from_dict(spec)
+    raise MeasurementError(
+        f"{who} must be a dict, a ChannelMap or a map file, got {type(spec).__name__}"
+    )
+
+
 class _Reader:
     """Checks a parsed map and builds the ChannelMap; every error names file, line and key."""
 

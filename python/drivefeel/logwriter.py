@@ -21,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from drivefeel import unitconv
-from drivefeel.channelmap import ChannelMap, read_map
+from drivefeel.channelmap import ChannelMap, as_map
+from drivefeel.store import publish
 
 Array = npt.NDArray[np.float64]
 #: The recording start stamped into the file's header (asammdf would put the wall clock).
@@ -47,10 +48,10 @@ def write_log(
     map's logger unit (`unit`, else the result's unit), plus Gaussian noise of standard
     deviation `noise[column]` in that unit (numpy default_rng(`seed`), drawn channel by channel
     in map order). Channels of one rate share a data group. Written through a temporary file
-    beside `path`, then renamed: no half-written log."""
+    beside `path`, then renamed (`store.publish`): no half-written log."""
     from asammdf import MDF, Signal
 
-    cmap = _as_map(channel_map)
+    cmap = as_map(channel_map)
     units = dict(getattr(result, "units", {}) or {})
     rng = np.random.default_rng(seed)
     t_model = np.asarray(result["time"], dtype=np.float64)
@@ -65,26 +66,20 @@ def write_log(
             y = y + rng.normal(0.0, sigma, y.size)
         groups.setdefault(hz, []).append(Signal(y, t_log, name=ch.name, unit=unit))
     out = Path(path)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.mf4'}")
     mdf = MDF(version="4.10")
     mdf.header.start_time = START  # fixed: only the file history's save time varies
     try:
         for hz, signals in groups.items():
             mdf.append(signals, comment=f"drivefeel write_log, {hz:g} Hz")
-        mdf.save(tmp, overwrite=True)
-        os.replace(tmp, out)
+        publish(out, lambda tmp: _save(mdf, tmp))
     finally:
         mdf.close()
-        tmp.unlink(missing_ok=True)
     return out
 
 
-def _as_map(spec: ChannelMap | Mapping[str, Any] | str | os.PathLike[str]) -> ChannelMap:
-    if isinstance(spec, ChannelMap):
-        return spec
-    if isinstance(spec, str | os.PathLike):
-        return read_map(spec)
-    return ChannelMap.from_dict(spec)
+def _save(mdf: Any, path: Path) -> None:
+    with path.open("wb") as f:  # a file object: asammdf would force the suffix .mf4
+        mdf.save(f, overwrite=True)
 
 
 def _clock(rate: float, offset: float, t0: float, t1: float) -> Array:

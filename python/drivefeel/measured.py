@@ -21,11 +21,13 @@ from drivefeel.channelmap import (
     Channel,
     ChannelMap,
     MeasurementError,
+    as_map,
     measurement_error,
     read_map,
 )
 from drivefeel.errors import nearest
 from drivefeel.logreader import read_raw
+from drivefeel.logwriter import write_log
 
 __all__ = [
     "Align",
@@ -263,17 +265,7 @@ def read_measurement(
 def _channel_map(channels: Any, map_: Any) -> ChannelMap:
     if (channels is None) == (map_ is None):
         raise MeasurementError("read_measurement: give the channels or map= (exactly one)")
-    spec = channels if channels is not None else map_
-    if isinstance(spec, ChannelMap):
-        return spec
-    if isinstance(spec, str | os.PathLike):
-        return read_map(spec)
-    if isinstance(spec, Mapping):
-        return ChannelMap.from_dict(spec)
-    raise MeasurementError(
-        f"read_measurement: channels must be a dict, a ChannelMap or a "
-        f"map file, got {type(spec).__name__}"
-    )
+    return as_map(channels if channels is not None else map_, "read_measurement: channels")
 
 
 def _check_columns(cmap: ChannelMap, units: Mapping[str, str]) -> None:
@@ -418,20 +410,3 @@ def errors(
             "unit": m.units.get(name, ""),
         }
     return out
-
-
-def write_log(
-    result: Any,
-    path: str | os.PathLike[str],
-    channel_map: ChannelMap | Mapping[str, Any] | str | os.PathLike[str],
-    *,
-    rate: float | Mapping[str, float] = 100.0,
-    offset: float = 0.0,
-    noise: Mapping[str, float] | None = None,
-    seed: int = 0,
-) -> Path:
-    """A synthetic logger file from a result (the inverse of `read_measurement`): see
-    `drivefeel.logwriter.write_log`."""
-    from drivefeel.logwriter import write_log as _write
-
-    return _write(result, path, channel_map, rate=rate, offset=offset, noise=noise, seed=seed)

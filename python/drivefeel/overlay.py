@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from drivefeel import experiment, metrics
-from drivefeel.channelmap import ChannelMap, read_map
+from drivefeel.channelmap import ChannelMap, as_map
 from drivefeel.measured import Measurement, align_to_map, errors, read_measurement, score_window
 
 if TYPE_CHECKING:
@@ -61,7 +61,7 @@ def compare(
     """Simulate `model` (a drivefeel.Model of an experiment; or pass its `result`), read `log`
     through `channel_map`, align it by the map's [align] rule and score it: metrics of both
     with one config (`shared_config`), errors per mapped channel over the map's window."""
-    cmap = channel_map if isinstance(channel_map, ChannelMap) else read_map(channel_map)
+    cmap = as_map(channel_map)
     r = model.simulate() if result is None else result
     m = read_measurement(log, cmap, units=r.units)
     m = align_to_map(m, r, cmap)
