@@ -459,7 +459,7 @@ def _windowed(m: Measurement, spec: FitSpec, window: tuple[float, float] | None)
     try:
         part = m.window(start, stop)
     except ValueError as e:
-        raise spec.error("fit.window", str(e)) from None
+        raise spec.error("fit.window", getattr(e, "message", str(e))) from None
     kept = Measurement(
         part.time, {n: part[n] for n in spec.channels}, part.units, file=m.file, offset=m.offset
     )

@@ -48,7 +48,9 @@ def write_log(
     map's logger unit (`unit`, else the result's unit), plus Gaussian noise of standard
     deviation `noise[column]` in that unit (numpy default_rng(`seed`), drawn channel by channel
     in map order). Channels of one rate share a data group. Written through a temporary file
-    beside `path`, then renamed (`store.publish`): no half-written log."""
+    beside `path`, then renamed (`store.publish`): no half-written log. A column the result
+    lacks, a rate that is no positive number and a unit that does not convert raise a
+    MeasurementError naming the map's key."""
     from asammdf import MDF, Signal
 
     cmap = as_map(channel_map)
@@ -57,10 +59,10 @@ def write_log(
     t_model = np.asarray(result["time"], dtype=np.float64)
     groups: dict[float, list[Any]] = {}
     for col, ch in cmap.channels.items():
-        hz = float(rate[col] if isinstance(rate, Mapping) else rate)
+        hz = _rate(cmap, col, rate)
         t_log = _clock(hz, offset, float(t_model[0]), float(t_model[-1]))
         unit = ch.unit if ch.unit is not None else units.get(col, "")
-        y = _sample(result, col, t_log - offset, units.get(col, ""), unit)
+        y = _sample(cmap, result, col, t_log - offset, units.get(col, ""), unit)
         sigma = float((noise or {}).get(col, 0.0))
         if sigma > 0.0:
             y = y + rng.normal(0.0, sigma, y.size)
@@ -82,21 +84,38 @@ def _save(mdf: Any, path: Path) -> None:
         mdf.save(f, overwrite=True)
 
 
+def _rate(cmap: ChannelMap, col: str, rate: float | Mapping[str, float]) -> float:
+    """The sample rate (Hz) of column `col`: `rate`, or `rate[col]` for a dict."""
+    hz = rate.get(col) if isinstance(rate, Mapping) else rate
+    if (
+        isinstance(hz, bool)
+        or not isinstance(hz, int | float)
+        or not (math.isfinite(hz) and hz > 0)
+    ):
+        raise cmap.error(
+            f"write_log: rate must be a positive number of Hz, got {hz!r}", f"channels.{col}"
+        )
+    return float(hz)
+
+
 def _clock(rate: float, offset: float, t0: float, t1: float) -> Array:
     """The logger's sample times (its own clock) covering model time [t0, t1]."""
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
     k0 = math.ceil((t0 + offset) * rate - 1e-9)
     k1 = math.floor((t1 + offset) * rate + 1e-9)
     return np.arange(k0, k1 + 1, dtype=np.float64) / rate
 
 
-def _sample(result: Any, col: str, t: Array, source: str, target: str) -> Array:
+def _sample(cmap: ChannelMap, result: Any, col: str, t: Array, source: str, target: str) -> Array:
     """Column `col` at model times `t` (clipped to the result), in unit `target`."""
     from drivefeel.measured import on_grid
 
+    if col not in result:
+        raise cmap.error(f"write_log: the result has no column '{col}'", f"channels.{col}")
     tr = np.asarray(result["time"], dtype=np.float64)
     y = on_grid(result, col, np.clip(t, tr[0], tr[-1]))
     if not source and not target:
         return y
-    return unitconv.convert(y, source, target)
+    try:
+        return unitconv.convert(y, source, target)
+    except unitconv.UnitError as e:
+        raise cmap.error(f"write_log: '{col}': {e}", f"channels.{col}") from None

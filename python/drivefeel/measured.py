@@ -7,6 +7,7 @@ Docs: docs/measured-data.md. Map files: `drivefeel.channelmap`; units: `drivefee
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -68,16 +69,18 @@ class Measurement(Mapping[str, Array]):
     ) -> None:
         t = np.array(time, dtype=np.float64)
         if t.ndim != 1 or t.size < 2:
-            raise ValueError("a measurement needs a 1-D time axis of at least two points")
+            raise measurement_error(file, "a measurement needs a 1-D time axis of two points")
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-            raise ValueError("the measurement's time axis must be finite and strictly increasing")
+            raise measurement_error(file, "the time axis must be finite and strictly increasing")
         cols: dict[str, Array] = {"time": t}
         for name, values in columns.items():
             if name == "time":
                 continue
             y = np.array(values, dtype=np.float64)
             if y.shape != t.shape:
-                raise ValueError(f"channel {name!r}: {y.size} values for {t.size} time points")
+                raise measurement_error(
+                    file, f"channel '{name}': {y.size} values for {t.size} time points"
+                )
             cols[name] = y
         units = dict(units or {})
         self._names: tuple[str, ...] = tuple(cols)
@@ -121,13 +124,14 @@ class Measurement(Mapping[str, Array]):
         return self._offset
 
     def window(self, start: float, stop: float) -> Measurement:
-        """The points with start <= time <= stop (at least two, else a ValueError)."""
+        """The points with start <= time <= stop (at least two, else a MeasurementError)."""
         t = self.time
         keep = (t >= start) & (t <= stop)
         if np.count_nonzero(keep) < 2:
-            raise ValueError(
+            raise measurement_error(
+                self._file,
                 f"the window [{start:g}, {stop:g}] s holds fewer than two points of the "
-                f"measurement (it covers [{t[0]:g}, {t[-1]:g}] s)"
+                f"measurement (it covers [{t[0]:g}, {t[-1]:g}] s)",
             )
         return Measurement(
             t[keep],
@@ -157,6 +161,11 @@ class Measurement(Mapping[str, Array]):
         """This measurement shifted so that the first rising crossing of `channel` at
         `threshold` (SI units) falls at the simulated one (`crossing`, same rule on both); its
         `offset` then says the total shift applied to the logger's time."""
+        for side, names in (("measurement", self), ("result", result)):
+            if channel not in names:
+                raise measurement_error(
+                    self._file, f"cannot align: the {side} has no channel '{channel}'", key="align"
+                )
         mine = crossing(self.time, self[channel], threshold, band)
         theirs = crossing(result["time"], result[channel], threshold, band)
         for side, t in (("measured", mine), ("simulated", theirs)):
@@ -186,7 +195,7 @@ def on_grid(result: Mapping[str, Array], name: str, time: npt.ArrayLike) -> Arra
     y = np.asarray(result[name], dtype=np.float64)
     tq = np.asarray(time, dtype=np.float64)
     if tq.size and (tq.min() < t[0] or tq.max() > t[-1]):
-        raise ValueError(
+        raise MeasurementError(
             f"times {tq.min():g} to {tq.max():g} s lie outside the result ({t[0]:g} to {t[-1]:g} s)"
         )
     # np.interp needs increasing abscissae: keep the last row of each repeated time (the
@@ -251,6 +260,8 @@ def read_measurement(
     is the logger's, shifted only by a map's [align] offset. Bad input raises a
     MeasurementError naming the file, the map key and the channel."""
     cmap = _channel_map(channels, map)
+    if grid is not None and not (math.isfinite(grid) and grid > 0.0):
+        raise MeasurementError(f"read_measurement: grid must be a step > 0 s, got {grid!r}")
     if units is not None:
         _check_columns(cmap, units)
     raw = read_raw(Path(path), cmap)
@@ -367,6 +378,8 @@ def score_window(
             )
         return window
     start, stop = window
+    if not stop > start:
+        raise MeasurementError(f"the window [{start:g}, {stop:g}] s: stop must be after start")
     if tm[0] > start or tm[-1] < stop:
         where = channel_map.file if channel_map is not None else measurement.file
         line = channel_map.line("window") if channel_map is not None else None
@@ -401,6 +414,10 @@ def errors(
     start, stop = score_window(result, measurement, window)
     m = measurement.window(start, stop)
     cols = names if names is not None else [n for n in m.names[1:] if n in result]
+    for name in cols:
+        if name not in m or name not in result:
+            side = "measurement" if name not in m else "result"
+            raise measurement_error(measurement.file, f"errors: the {side} has no channel '{name}'")
     out: dict[str, dict[str, Any]] = {}
     for name in cols:
         d = m[name] - on_grid(result, name, m.time)

@@ -17,11 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from drivefeel._core import ModelError
+
 Array = npt.NDArray[np.float64]
 
 
-class UnitError(ValueError):
-    """A unit that is not known, or two units that do not convert into each other."""
+class UnitError(ModelError):
+    """A unit that is not known, or two units that do not convert into each other (a
+    drivefeel.ModelError, so a ValueError)."""
 
 
 @dataclass(frozen=True)

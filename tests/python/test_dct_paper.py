@@ -37,8 +37,16 @@ def test_upshift_metrics_follow_the_controller() -> None:
 
 def test_compare_draws_the_paper_figures(tmp_path: Path) -> None:
     out = tmp_path / "fig9"
-    cmd = [sys.executable, "-m", "drivefeel", "compare", str(PAPER / "DCTLaunchWarm.toml"),
-           str(PAPER / "DCTLaunchCold.toml"), "-o", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "drivefeel",
+        "compare",
+        str(PAPER / "DCTLaunchWarm.toml"),
+        str(PAPER / "DCTLaunchCold.toml"),
+        "-o",
+        str(out),
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     for f in ("fig9.png", "fig10.png", "comparison.csv", "comparison.md"):

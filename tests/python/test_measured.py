@@ -250,3 +250,42 @@ def test_map_errors_name_line_and_key(tmp_path):
         read_map(p)
     with pytest.raises(unitconv.UnitError, match="cannot convert 'km/h'"):
         unitconv.converter("km/h", "rad/s")
+
+
+def _api_cases(tmp: Path) -> dict:
+    """Bad calls of the Python API, each as a thunk: a MeasurementError, never a bare
+    KeyError or ValueError from inside numpy or a dict."""
+    t = np.linspace(0.0, 1.0, 11)
+    m = drivefeel.Measurement(t, {"pedal.y": t, "chassis.v": 2 * t}, {"chassis.v": "m/s"})
+    cmap = {"chassis.v": {"name": "V", "unit": "km/h"}}
+    return {
+        "time not increasing": lambda: drivefeel.Measurement([0.0, 0.0], {}),
+        "values of another length": lambda: drivefeel.Measurement(t, {"x": t[:3]}),
+        "window without points": lambda: m.window(5.0, 6.0),
+        "window stop before start": lambda: drivefeel.measured.score_window(m, m, (0.8, 0.2)),
+        "align on a missing channel": lambda: m.aligned(m, "brake.y", 0.5),
+        "errors of a missing channel": lambda: drivefeel.measured.errors(m, m, ["engine.w"]),
+        "model outside its times": lambda: drivefeel.measured.on_grid(m, "pedal.y", [2.0]),
+        "grid not positive": lambda: read_measurement(tmp / "x.csv", cmap, grid=0.0),
+        "units of other dimensions": lambda: unitconv.convert([1.0], "rpm", "km/h"),
+        "log of a missing column": lambda: drivefeel.measured.write_log(
+            m, tmp / "a.mf4", {"engine.w": {"name": "N", "unit": "rpm"}}
+        ),
+        "log at a rate of zero": lambda: drivefeel.measured.write_log(
+            m, tmp / "b.mf4", cmap, rate=0
+        ),
+        "log in a unit that does not convert": lambda: drivefeel.measured.write_log(
+            m, tmp / "c.mf4", {"chassis.v": {"name": "V", "unit": "rpm"}}
+        ),
+    }
+
+
+@pytest.mark.parametrize("case", list(_api_cases(Path("unused"))))
+def test_python_api_errors_are_drivefeel_errors(tmp_path, case):
+    (tmp_path / "x.csv").write_text("time,V\n0,1\n1,2\n", encoding="utf-8")
+    call = _api_cases(tmp_path)[case]
+    inputs = set(tmp_path.iterdir())
+    with pytest.raises(drivefeel.ModelError) as info:
+        call()
+    assert "\n" not in str(info.value)
+    assert set(tmp_path.iterdir()) == inputs  # no log half-written
