@@ -489,7 +489,8 @@ def _check_model(result: Result, data: Measurement, spec: FitSpec) -> None:
                 f"the model has no result column '{name}'{nearest(name, result.names[1:])}",
             )
         mu, ru = data.units.get(name, ""), result.unit(name)
-        if mu and mu != ru:
+        # a signal's column has no unit (""): a logged ratio (% or -, read as "1") fits it
+        if mu and mu != ru and not (ru == "" and mu == "1"):
             raise spec.error(
                 f"fit.channels.{name}",
                 f"the measurement's unit '{mu}' is not the model's '{ru}'",

@@ -217,6 +217,18 @@ def test_a_model_that_fails_during_the_fit_stops_it_naming_the_values(measured: 
     assert "r_inner = 0.09 m must be below r_outer" in str(e.value)
 
 
+def test_a_signal_column_logged_in_percent_can_be_fitted(measured: tuple) -> None:
+    """clutch.y has no unit in the model (a signal) and "1" in the measurement (from %)."""
+    m, cmap = measured
+    assert m.units["clutch.y"] == "1"
+    params = {
+        "fit": {"channels": {"clutch.y": 0.001, "chassis.a": 0.05}, "max_simulations": 3},
+        "parameters": {"driveline.halfshaft.c": {"bounds": [2e3, 1e4]}},
+    }
+    res = drivefeel.fit(drivefeel.load(MODEL), m, params, map=cmap)
+    assert res.to_dict()["channels"]["clutch.y"]["unit"] == "1"
+
+
 def test_overrides_file_errors_name_the_file_and_line(tmp_path: Path) -> None:
     f = tmp_path / "o.toml"
     f.write_text('# fitted\n"simulation.stop_time" = 2.0\n"engine.idle_rpm" = -5\n', "utf-8")
