@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import drivefeel
-from drivefeel.fit import FitError, _tau, confidence, read_params
+from drivefeel.fit import FitError, confidence, read_params
+from drivefeel.fit_confidence import _tau
 from drivefeel.measured import write_log
 
 REPO = Path(__file__).resolve().parents[2]
