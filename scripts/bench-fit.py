@@ -18,25 +18,41 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "examples/vehicles/Launch.toml"
 LOG = REPO / "examples/measured/LaunchLog.mf4"
 MAP = REPO / "examples/measured/LaunchLog.map.toml"
 PARAMS = REPO / "examples/measured/LaunchFit.toml"
-#: The truth of the coverage logs and of the shipped log (scripts/make-launch-log.py).
-FACTOR, C = 1.08, 4500.0
-TRUTH = {"engagement.mu_pos": [[0.0, 0.11 * FACTOR], [20.0, 0.13 * FACTOR]]}
-TRUTH["driveline.halfshaft.c"] = C
-RATES = {"pedal.y": 100.0, "brake.y": 100.0, "clutch.y": 100.0, "engine.w": 100.0}
-RATES |= {"gearset_in.w": 100.0, "chassis.v": 100.0, "chassis.a": 1000.0}
-NOISE = {"pedal.y": 0.1, "brake.y": 0.1, "clutch.y": 0.1, "engine.w": 5.0}
-NOISE |= {"gearset_in.w": 5.0, "chassis.v": 0.1, "chassis.a": 0.005}
+
+
+def _launch_log() -> Any:
+    """scripts/make-launch-log.py as a module: the truth, rates, noise and offset of the
+    shipped log, which the coverage logs share."""
+    spec = importlib.util.spec_from_file_location(
+        "make_launch_log", REPO / "scripts/make-launch-log.py"
+    )
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+LAUNCH_LOG = _launch_log()
+TRUTH, RATES, NOISE, OFFSET = (
+    LAUNCH_LOG.TRUTH,
+    LAUNCH_LOG.RATES,
+    LAUNCH_LOG.NOISE,
+    LAUNCH_LOG.OFFSET,
+)
+FACTOR, C = LAUNCH_LOG.FACTOR, LAUNCH_LOG.C  # the fitted quantities' true values
 
 
 def one_fit() -> None:
@@ -88,14 +104,14 @@ def coverage(seeds: int) -> None:
                 Path(tmp) / f"log{seed}.mf4",
                 cmap,
                 rate=RATES,
-                offset=2.345,
+                offset=OFFSET,
                 noise=NOISE,
                 seed=seed,
             )
             m = drivefeel.read_measurement(log, map=cmap)
             fits = {
                 ways[0]: drivefeel.fit(model, m, PARAMS, map=cmap),
-                ways[1]: drivefeel.fit(model, m.shifted(-2.345), PARAMS, window=cmap.window),
+                ways[1]: drivefeel.fit(model, m.shifted(-OFFSET), PARAMS, window=cmap.window),
             }
             for way, res in fits.items():
                 for i, p in enumerate(res.spec.parameters):

@@ -33,9 +33,11 @@ REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "examples/vehicles/Launch.toml"
 MAP = REPO / "examples/measured/LaunchLog.map.toml"
 OUT = REPO / "examples/measured/LaunchLog.mf4"
+#: The truth: the model's friction curve [[0, 0.11], [20, 0.13]] x FACTOR, the stiffness C.
+FACTOR, C = 1.08, 4500.0
 TRUTH = {
-    "engagement.mu_pos": [[0.0, 0.11 * 1.08], [20.0, 0.13 * 1.08]],
-    "driveline.halfshaft.c": 4500.0,
+    "engagement.mu_pos": [[0.0, 0.11 * FACTOR], [20.0, 0.13 * FACTOR]],
+    "driveline.halfshaft.c": C,
 }
 RATES = {
     "pedal.y": 100.0,
