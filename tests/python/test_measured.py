@@ -289,3 +289,25 @@ def test_python_api_errors_are_drivefeel_errors(tmp_path, case):
         call()
     assert "\n" not in str(info.value)
     assert set(tmp_path.iterdir()) == inputs  # no log half-written
+
+
+@pytest.mark.parametrize(
+    "value,source,target,want",
+    [
+        (30.0, "rpm", "rad/s", math.pi),  # 1 rpm = 2 pi / 60 rad/s
+        (math.pi, "rad/s", "rpm", 30.0),
+        (36.0, "km/h", "m/s", 10.0),
+        (1.0, "g", "m/s^2", 9.80665),  # standard gravity, by definition
+        (50.0, "%", "1", 0.5),
+        (180.0, "deg", "rad", math.pi),
+        (2.5, "bar", "Pa", 2.5e5),
+        (273.15, "K", "degC", 0.0),
+        (212.0, "degF", "degC", 100.0),
+        (100.0, "degC", "K", 373.15),
+        (1.0, "mph", "km/h", 1.609344),  # 1 mile = 1609.344 m
+        (50.0, "%", "", 0.5),  # "" (a signal's column): the SI unit of the source's dimension
+    ],
+)
+def test_unit_conversions_by_their_definitions(value, source, target, want):
+    got = unitconv.convert([value], source, target)[0]
+    assert got == pytest.approx(want, rel=4e-16, abs=1e-13)  # a few float64 roundings
