@@ -18,13 +18,13 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import runpy
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from types import SimpleNamespace
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "examples/vehicles/Launch.toml"
@@ -32,20 +32,9 @@ LOG = REPO / "examples/measured/LaunchLog.mf4"
 MAP = REPO / "examples/measured/LaunchLog.map.toml"
 PARAMS = REPO / "examples/measured/LaunchFit.toml"
 
-
-def _launch_log() -> Any:
-    """scripts/make-launch-log.py as a module: the truth, rates, noise and offset of the
-    shipped log, which the coverage logs share."""
-    spec = importlib.util.spec_from_file_location(
-        "make_launch_log", REPO / "scripts/make-launch-log.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-LAUNCH_LOG = _launch_log()
+#: scripts/make-launch-log.py's names: the truth, rates, noise and offset of the shipped log,
+#: which the coverage logs share.
+LAUNCH_LOG = SimpleNamespace(**runpy.run_path(str(REPO / "scripts/make-launch-log.py")))
 TRUTH, RATES, NOISE, OFFSET = (
     LAUNCH_LOG.TRUTH,
     LAUNCH_LOG.RATES,

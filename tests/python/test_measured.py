@@ -8,9 +8,10 @@ a channel map, aligned by the pedal crossing and compared with the same model.
 
 from __future__ import annotations
 
-import importlib.util
 import math
+import runpy
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -28,17 +29,8 @@ SEED = 1
 SPREAD_SEEDS = (11, 12, 13, 14, 15, 16)
 
 
-def _maker():
-    spec = importlib.util.spec_from_file_location(
-        "make_launch_log", REPO / "scripts/make-launch-log.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MK = _maker()
+#: scripts/make-launch-log.py's names: TRUTH, RATES, NOISE of the shipped log.
+MK = SimpleNamespace(**runpy.run_path(str(REPO / "scripts/make-launch-log.py")))
 
 
 @pytest.fixture(scope="module")
