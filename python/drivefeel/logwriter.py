@@ -21,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from drivefeel import unitconv
-from drivefeel.channelmap import ChannelMap, read_map
+from drivefeel.channelmap import ChannelMap, as_map
+from drivefeel.store import publish
 
 Array = npt.NDArray[np.float64]
 #: The recording start stamped into the file's header (asammdf would put the wall clock).
@@ -47,61 +48,74 @@ def write_log(
     map's logger unit (`unit`, else the result's unit), plus Gaussian noise of standard
     deviation `noise[column]` in that unit (numpy default_rng(`seed`), drawn channel by channel
     in map order). Channels of one rate share a data group. Written through a temporary file
-    beside `path`, then renamed: no half-written log."""
+    beside `path`, then renamed (`store.publish`): no half-written log. A column the result
+    lacks, a rate that is no positive number and a unit that does not convert raise a
+    MeasurementError naming the map's key."""
     from asammdf import MDF, Signal
 
-    cmap = _as_map(channel_map)
+    cmap = as_map(channel_map)
     units = dict(getattr(result, "units", {}) or {})
     rng = np.random.default_rng(seed)
     t_model = np.asarray(result["time"], dtype=np.float64)
     groups: dict[float, list[Any]] = {}
     for col, ch in cmap.channels.items():
-        hz = float(rate[col] if isinstance(rate, Mapping) else rate)
+        hz = _rate(cmap, col, rate)
         t_log = _clock(hz, offset, float(t_model[0]), float(t_model[-1]))
         unit = ch.unit if ch.unit is not None else units.get(col, "")
-        y = _sample(result, col, t_log - offset, units.get(col, ""), unit)
+        y = _sample(cmap, result, col, t_log - offset, units.get(col, ""), unit)
         sigma = float((noise or {}).get(col, 0.0))
         if sigma > 0.0:
             y = y + rng.normal(0.0, sigma, y.size)
         groups.setdefault(hz, []).append(Signal(y, t_log, name=ch.name, unit=unit))
     out = Path(path)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.mf4'}")
     mdf = MDF(version="4.10")
     mdf.header.start_time = START  # fixed: only the file history's save time varies
     try:
         for hz, signals in groups.items():
             mdf.append(signals, comment=f"drivefeel write_log, {hz:g} Hz")
-        mdf.save(tmp, overwrite=True)
-        os.replace(tmp, out)
+        publish(out, lambda tmp: _save(mdf, tmp))
     finally:
         mdf.close()
-        tmp.unlink(missing_ok=True)
     return out
 
 
-def _as_map(spec: ChannelMap | Mapping[str, Any] | str | os.PathLike[str]) -> ChannelMap:
-    if isinstance(spec, ChannelMap):
-        return spec
-    if isinstance(spec, str | os.PathLike):
-        return read_map(spec)
-    return ChannelMap.from_dict(spec)
+def _save(mdf: Any, path: Path) -> None:
+    with path.open("wb") as f:  # a file object: asammdf would force the suffix .mf4
+        mdf.save(f, overwrite=True)
+
+
+def _rate(cmap: ChannelMap, col: str, rate: float | Mapping[str, float]) -> float:
+    """The sample rate (Hz) of column `col`: `rate`, or `rate[col]` for a dict."""
+    hz = rate.get(col) if isinstance(rate, Mapping) else rate
+    if (
+        isinstance(hz, bool)
+        or not isinstance(hz, int | float)
+        or not (math.isfinite(hz) and hz > 0)
+    ):
+        raise cmap.error(
+            f"write_log: rate must be a positive number of Hz, got {hz!r}", f"channels.{col}"
+        )
+    return float(hz)
 
 
 def _clock(rate: float, offset: float, t0: float, t1: float) -> Array:
     """The logger's sample times (its own clock) covering model time [t0, t1]."""
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
     k0 = math.ceil((t0 + offset) * rate - 1e-9)
     k1 = math.floor((t1 + offset) * rate + 1e-9)
     return np.arange(k0, k1 + 1, dtype=np.float64) / rate
 
 
-def _sample(result: Any, col: str, t: Array, source: str, target: str) -> Array:
+def _sample(cmap: ChannelMap, result: Any, col: str, t: Array, source: str, target: str) -> Array:
     """Column `col` at model times `t` (clipped to the result), in unit `target`."""
     from drivefeel.measured import on_grid
 
+    if col not in result:
+        raise cmap.error(f"write_log: the result has no column '{col}'", f"channels.{col}")
     tr = np.asarray(result["time"], dtype=np.float64)
     y = on_grid(result, col, np.clip(t, tr[0], tr[-1]))
     if not source and not target:
         return y
-    return unitconv.convert(y, source, target)
+    try:
+        return unitconv.convert(y, source, target)
+    except unitconv.UnitError as e:
+        raise cmap.error(f"write_log: '{col}': {e}", f"channels.{col}") from None

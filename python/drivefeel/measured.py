@@ -7,7 +7,7 @@ Docs: docs/measured-data.md. Map files: `drivefeel.channelmap`; units: `drivefee
 
 from __future__ import annotations
 
-import difflib
+import math
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -22,10 +22,13 @@ from drivefeel.channelmap import (
     Channel,
     ChannelMap,
     MeasurementError,
+    as_map,
     measurement_error,
     read_map,
 )
+from drivefeel.errors import nearest
 from drivefeel.logreader import read_raw
+from drivefeel.logwriter import write_log
 
 __all__ = [
     "Align",
@@ -66,16 +69,18 @@ class Measurement(Mapping[str, Array]):
     ) -> None:
         t = np.array(time, dtype=np.float64)
         if t.ndim != 1 or t.size < 2:
-            raise ValueError("a measurement needs a 1-D time axis of at least two points")
+            raise measurement_error(file, "a measurement needs a 1-D time axis of two points")
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-            raise ValueError("the measurement's time axis must be finite and strictly increasing")
+            raise measurement_error(file, "the time axis must be finite and strictly increasing")
         cols: dict[str, Array] = {"time": t}
         for name, values in columns.items():
             if name == "time":
                 continue
             y = np.array(values, dtype=np.float64)
             if y.shape != t.shape:
-                raise ValueError(f"channel {name!r}: {y.size} values for {t.size} time points")
+                raise measurement_error(
+                    file, f"channel '{name}': {y.size} values for {t.size} time points"
+                )
             cols[name] = y
         units = dict(units or {})
         self._names: tuple[str, ...] = tuple(cols)
@@ -119,13 +124,14 @@ class Measurement(Mapping[str, Array]):
         return self._offset
 
     def window(self, start: float, stop: float) -> Measurement:
-        """The points with start <= time <= stop (at least two, else a ValueError)."""
+        """The points with start <= time <= stop (at least two, else a MeasurementError)."""
         t = self.time
         keep = (t >= start) & (t <= stop)
         if np.count_nonzero(keep) < 2:
-            raise ValueError(
+            raise measurement_error(
+                self._file,
                 f"the window [{start:g}, {stop:g}] s holds fewer than two points of the "
-                f"measurement (it covers [{t[0]:g}, {t[-1]:g}] s)"
+                f"measurement (it covers [{t[0]:g}, {t[-1]:g}] s)",
             )
         return Measurement(
             t[keep],
@@ -155,6 +161,11 @@ class Measurement(Mapping[str, Array]):
         """This measurement shifted so that the first rising crossing of `channel` at
         `threshold` (SI units) falls at the simulated one (`crossing`, same rule on both); its
         `offset` then says the total shift applied to the logger's time."""
+        for side, names in (("measurement", self), ("result", result)):
+            if channel not in names:
+                raise measurement_error(
+                    self._file, f"cannot align: the {side} has no channel '{channel}'", key="align"
+                )
         mine = crossing(self.time, self[channel], threshold, band)
         theirs = crossing(result["time"], result[channel], threshold, band)
         for side, t in (("measured", mine), ("simulated", theirs)):
@@ -184,7 +195,7 @@ def on_grid(result: Mapping[str, Array], name: str, time: npt.ArrayLike) -> Arra
     y = np.asarray(result[name], dtype=np.float64)
     tq = np.asarray(time, dtype=np.float64)
     if tq.size and (tq.min() < t[0] or tq.max() > t[-1]):
-        raise ValueError(
+        raise MeasurementError(
             f"times {tq.min():g} to {tq.max():g} s lie outside the result ({t[0]:g} to {t[-1]:g} s)"
         )
     # np.interp needs increasing abscissae: keep the last row of each repeated time (the
@@ -249,6 +260,8 @@ def read_measurement(
     is the logger's, shifted only by a map's [align] offset. Bad input raises a
     MeasurementError naming the file, the map key and the channel."""
     cmap = _channel_map(channels, map)
+    if grid is not None and not (math.isfinite(grid) and grid > 0.0):
+        raise MeasurementError(f"read_measurement: grid must be a step > 0 s, got {grid!r}")
     if units is not None:
         _check_columns(cmap, units)
     raw = read_raw(Path(path), cmap)
@@ -263,25 +276,14 @@ def read_measurement(
 def _channel_map(channels: Any, map_: Any) -> ChannelMap:
     if (channels is None) == (map_ is None):
         raise MeasurementError("read_measurement: give the channels or map= (exactly one)")
-    spec = channels if channels is not None else map_
-    if isinstance(spec, ChannelMap):
-        return spec
-    if isinstance(spec, str | os.PathLike):
-        return read_map(spec)
-    if isinstance(spec, Mapping):
-        return ChannelMap.from_dict(spec)
-    raise MeasurementError(
-        f"read_measurement: channels must be a dict, a ChannelMap or a "
-        f"map file, got {type(spec).__name__}"
-    )
+    return as_map(channels if channels is not None else map_, "read_measurement: channels")
 
 
 def _check_columns(cmap: ChannelMap, units: Mapping[str, str]) -> None:
     """Every map key must be a column of the model (`units` holds the model's columns)."""
     for col in cmap.channels:
         if col not in units:
-            near = difflib.get_close_matches(col, list(units), n=3, cutoff=0.6)
-            hint = f"; nearest: {', '.join(near)}" if near else ""
+            hint = nearest(col, list(units), n=3, cutoff=0.6)
             raise cmap.error(f"'{col}' is not a column of the model{hint}", f"channels.{col}")
 
 
@@ -376,6 +378,8 @@ def score_window(
             )
         return window
     start, stop = window
+    if not stop > start:
+        raise MeasurementError(f"the window [{start:g}, {stop:g}] s: stop must be after start")
     if tm[0] > start or tm[-1] < stop:
         where = channel_map.file if channel_map is not None else measurement.file
         line = channel_map.line("window") if channel_map is not None else None
@@ -410,6 +414,10 @@ def errors(
     start, stop = score_window(result, measurement, window)
     m = measurement.window(start, stop)
     cols = names if names is not None else [n for n in m.names[1:] if n in result]
+    for name in cols:
+        if name not in m or name not in result:
+            side = "measurement" if name not in m else "result"
+            raise measurement_error(measurement.file, f"errors: the {side} has no channel '{name}'")
     out: dict[str, dict[str, Any]] = {}
     for name in cols:
         d = m[name] - on_grid(result, name, m.time)
@@ -419,20 +427,3 @@ def errors(
             "unit": m.units.get(name, ""),
         }
     return out
-
-
-def write_log(
-    result: Any,
-    path: str | os.PathLike[str],
-    channel_map: ChannelMap | Mapping[str, Any] | str | os.PathLike[str],
-    *,
-    rate: float | Mapping[str, float] = 100.0,
-    offset: float = 0.0,
-    noise: Mapping[str, float] | None = None,
-    seed: int = 0,
-) -> Path:
-    """A synthetic logger file from a result (the inverse of `read_measurement`): see
-    `drivefeel.logwriter.write_log`."""
-    from drivefeel.logwriter import write_log as _write
-
-    return _write(result, path, channel_map, rate=rate, offset=offset, noise=noise, seed=seed)

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import drivefeel
-from drivefeel.fit import FitError, _tau, confidence, read_params
+from drivefeel.fit import FitError, confidence, read_params
+from drivefeel.fit_confidence import _tau
 from drivefeel.measured import write_log
 
 REPO = Path(__file__).resolve().parents[2]
@@ -217,6 +218,18 @@ def test_a_model_that_fails_during_the_fit_stops_it_naming_the_values(measured: 
     assert "r_inner = 0.09 m must be below r_outer" in str(e.value)
 
 
+def test_a_signal_column_logged_in_percent_can_be_fitted(measured: tuple) -> None:
+    """clutch.y has no unit in the model (a signal) and "1" in the measurement (from %)."""
+    m, cmap = measured
+    assert m.units["clutch.y"] == "1"
+    params = {
+        "fit": {"channels": {"clutch.y": 0.001, "chassis.a": 0.05}, "max_simulations": 3},
+        "parameters": {"driveline.halfshaft.c": {"bounds": [2e3, 1e4]}},
+    }
+    res = drivefeel.fit(drivefeel.load(MODEL), m, params, map=cmap)
+    assert res.to_dict()["channels"]["clutch.y"]["unit"] == "1"
+
+
 def test_overrides_file_errors_name_the_file_and_line(tmp_path: Path) -> None:
     f = tmp_path / "o.toml"
     f.write_text('# fitted\n"simulation.stop_time" = 2.0\n"engine.idle_rpm" = -5\n', "utf-8")
@@ -229,6 +242,19 @@ def test_overrides_file_errors_name_the_file_and_line(tmp_path: Path) -> None:
     p = cli("params", MODEL, "-s", f"@{tmp_path / 'none.toml'}")
     assert p.returncode == 2 and "none.toml: overrides file error: cannot read it" in p.stderr
     with pytest.raises(drivefeel.ModelError, match=r"o.toml:1: overrides file error"):
+        drivefeel.load(MODEL, params=f)
+
+
+def test_an_override_after_a_table_over_several_lines_is_named_by_its_line(tmp_path: Path):
+    """A row of a multi-line array alone on its line (`[20.0, 0.13]`) is no table header."""
+    f = tmp_path / "o.toml"
+    f.write_text(
+        '"engagement.mu_pos" = [\n  [0.0, 0.11],\n  [20.0, 0.13]\n]\n"engine.idle_rpm" = -5\n',
+        "utf-8",
+    )
+    with pytest.raises(
+        drivefeel.ModelError, match=rf"'engine.idle_rpm' \(from {re.escape(str(f))}:5\)"
+    ):
         drivefeel.load(MODEL, params=f)
 
 

@@ -8,9 +8,10 @@ a channel map, aligned by the pedal crossing and compared with the same model.
 
 from __future__ import annotations
 
-import importlib.util
 import math
+import runpy
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -28,17 +29,8 @@ SEED = 1
 SPREAD_SEEDS = (11, 12, 13, 14, 15, 16)
 
 
-def _maker():
-    spec = importlib.util.spec_from_file_location(
-        "make_launch_log", REPO / "scripts/make-launch-log.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MK = _maker()
+#: scripts/make-launch-log.py's names: TRUTH, RATES, NOISE of the shipped log.
+MK = SimpleNamespace(**runpy.run_path(str(REPO / "scripts/make-launch-log.py")))
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +168,7 @@ def _bad_map(tmp_path: Path, **changes: str) -> Path:
 BAD = {
     "missing channel": (
         {'name = "VehSpd"': 'name = "VehSpeed"'},
-        ["bad.map.toml:26:", "channels.chassis.v", "'VehSpeed'", "nearest: VehSpd"],
+        ["bad.map.toml:26:", "channels.chassis.v", "'VehSpeed'", "did you mean 'VehSpd'"],
     ),
     "unit that cannot convert": (
         {
@@ -250,3 +242,64 @@ def test_map_errors_name_line_and_key(tmp_path):
         read_map(p)
     with pytest.raises(unitconv.UnitError, match="cannot convert 'km/h'"):
         unitconv.converter("km/h", "rad/s")
+
+
+def _api_cases(tmp: Path) -> dict:
+    """Bad calls of the Python API, each as a thunk: a MeasurementError, never a bare
+    KeyError or ValueError from inside numpy or a dict."""
+    t = np.linspace(0.0, 1.0, 11)
+    m = drivefeel.Measurement(t, {"pedal.y": t, "chassis.v": 2 * t}, {"chassis.v": "m/s"})
+    cmap = {"chassis.v": {"name": "V", "unit": "km/h"}}
+    return {
+        "time not increasing": lambda: drivefeel.Measurement([0.0, 0.0], {}),
+        "values of another length": lambda: drivefeel.Measurement(t, {"x": t[:3]}),
+        "window without points": lambda: m.window(5.0, 6.0),
+        "window stop before start": lambda: drivefeel.measured.score_window(m, m, (0.8, 0.2)),
+        "align on a missing channel": lambda: m.aligned(m, "brake.y", 0.5),
+        "errors of a missing channel": lambda: drivefeel.measured.errors(m, m, ["engine.w"]),
+        "model outside its times": lambda: drivefeel.measured.on_grid(m, "pedal.y", [2.0]),
+        "grid not positive": lambda: read_measurement(tmp / "x.csv", cmap, grid=0.0),
+        "units of other dimensions": lambda: unitconv.convert([1.0], "rpm", "km/h"),
+        "log of a missing column": lambda: drivefeel.measured.write_log(
+            m, tmp / "a.mf4", {"engine.w": {"name": "N", "unit": "rpm"}}
+        ),
+        "log at a rate of zero": lambda: drivefeel.measured.write_log(
+            m, tmp / "b.mf4", cmap, rate=0
+        ),
+        "log in a unit that does not convert": lambda: drivefeel.measured.write_log(
+            m, tmp / "c.mf4", {"chassis.v": {"name": "V", "unit": "rpm"}}
+        ),
+    }
+
+
+@pytest.mark.parametrize("case", list(_api_cases(Path("unused"))))
+def test_python_api_errors_are_drivefeel_errors(tmp_path, case):
+    (tmp_path / "x.csv").write_text("time,V\n0,1\n1,2\n", encoding="utf-8")
+    call = _api_cases(tmp_path)[case]
+    inputs = set(tmp_path.iterdir())
+    with pytest.raises(drivefeel.ModelError) as info:
+        call()
+    assert "\n" not in str(info.value)
+    assert set(tmp_path.iterdir()) == inputs  # no log half-written
+
+
+@pytest.mark.parametrize(
+    "value,source,target,want",
+    [
+        (30.0, "rpm", "rad/s", math.pi),  # 1 rpm = 2 pi / 60 rad/s
+        (math.pi, "rad/s", "rpm", 30.0),
+        (36.0, "km/h", "m/s", 10.0),
+        (1.0, "g", "m/s^2", 9.80665),  # standard gravity, by definition
+        (50.0, "%", "1", 0.5),
+        (180.0, "deg", "rad", math.pi),
+        (2.5, "bar", "Pa", 2.5e5),
+        (273.15, "K", "degC", 0.0),
+        (212.0, "degF", "degC", 100.0),
+        (100.0, "degC", "K", 373.15),
+        (1.0, "mph", "km/h", 1.609344),  # 1 mile = 1609.344 m
+        (50.0, "%", "", 0.5),  # "" (a signal's column): the SI unit of the source's dimension
+    ],
+)
+def test_unit_conversions_by_their_definitions(value, source, target, want):
+    got = unitconv.convert([value], source, target)[0]
+    assert got == pytest.approx(want, rel=4e-16, abs=1e-13)  # a few float64 roundings
