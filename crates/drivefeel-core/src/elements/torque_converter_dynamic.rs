@@ -339,8 +339,8 @@ impl Params {
         let (r, s, area, lf) = match item.sub("geometry")? {
             Some(g) => {
                 let d = from_geometry(item, &g, (tan_in, tan_out), rho)?;
-                for k in 0..3 {
-                    j[k] += d.j_fluid[k]; // the metal parts plus the fluid they hold
+                for (jk, fluid) in j.iter_mut().zip(d.j_fluid) {
+                    *jk += fluid; // the metal part plus the fluid it holds
                 }
                 (d.r, d.s, d.area, d.lf)
             }
