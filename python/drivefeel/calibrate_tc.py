@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -83,6 +84,35 @@ STEADY_FIT: dict[str, tuple[float, float]] = {
     "alpha_in_stator": (-75.0, 75.0),
     "C_shock_turbine": (0.05, 5.0),
 }
+
+#: The keys a `geometry` table replaces (docs/torque-converter.md, "Parameters from geometry"):
+#: a base with a torus keeps its radii, coupling terms, area and length from it, so stage 1 fits
+#: only the angles and the loss of `STEADY_FIT` and stage 2 only the inertias.
+GEOMETRY_REPLACES: tuple[str, ...] = (
+    "R_impeller",
+    "R_turbine",
+    "R_stator",
+    "S_impeller",
+    "S_turbine",
+    "S_stator",
+    "A_flow",
+    "L_flow",
+)
+
+
+def with_geometry(params: Mapping[str, Any], geometry: Mapping[str, float]) -> dict[str, Any]:
+    """`params` with the torus `geometry` in place of the keys it replaces."""
+    out = {k: v for k, v in params.items() if k not in GEOMETRY_REPLACES}
+    out["geometry"] = {k: float(v) for k, v in geometry.items()}
+    return out
+
+
+def default_keys(
+    default: Mapping[str, tuple[float, float]], params: Mapping[str, Any]
+) -> dict[str, tuple[float, float]]:
+    """The default fitted keys that `params` holds (a torus fixes the ones it replaces)."""
+    return {k: b for k, b in default.items() if k in params}
+
 
 #: Stage-2 keys fitted by default, with their bounds.
 TRANSIENT_FIT: dict[str, tuple[float, float]] = {
@@ -161,9 +191,17 @@ def read_curves(path: str | Path, k_unit: str = "rpm/sqrt(Nm)") -> Curves:
 # steady states through the Rust element ----------------------------------------------------
 
 
-def params_toml(params: Mapping[str, float]) -> str:
-    """The parameters as the converter's TOML keys (full precision)."""
-    return "".join(f"{k} = {float(v)!r}\n" for k, v in params.items())
+def params_toml(params: Mapping[str, Any]) -> str:
+    """The parameters as the converter's TOML keys (full precision; a table such as
+    `geometry` inline)."""
+    return "".join(f"{k} = {_value(v, repr)}\n" for k, v in params.items())
+
+
+def _value(v: Any, num: Callable[[float], str]) -> str:
+    """A number, or a table of numbers inline, each written by `num`."""
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{k} = {num(float(x))}" for k, x in v.items()) + " }"
+    return num(float(v))
 
 
 def steady(
@@ -273,7 +311,7 @@ def fit_steady(
     from scipy.optimize import least_squares
 
     p0 = dict(BASE if base is None else base)
-    bounds = dict(STEADY_FIT if keys is None else keys)
+    bounds = dict(default_keys(STEADY_FIT, p0) if keys is None else keys)
     names = tuple(bounds)
     lo = np.array([bounds[n][0] for n in names])
     hi = np.array([bounds[n][1] for n in names])
@@ -358,7 +396,7 @@ def converter_block(
     order = [k for k in DYNAMIC_KEY_ORDER if k in params] + [
         k for k in params if k not in DYNAMIC_KEY_ORDER
     ]
-    lines += [f"{k} = {_num(params[k])}" for k in order]
+    lines += [f"{k} = {_value(params[k], _num)}" for k in order]
     return "\n".join(lines) + "\n"
 
 
@@ -366,9 +404,12 @@ def _num(x: float) -> str:
     return repr(float(f"{x:.6g}"))
 
 
-def rounded(params: Mapping[str, float]) -> dict[str, float]:
+def rounded(params: Mapping[str, Any]) -> dict[str, Any]:
     """The parameters as written to a file (6 significant digits)."""
-    return {k: float(_num(v)) for k, v in params.items()}
+    return {
+        k: {g: float(_num(x)) for g, x in v.items()} if isinstance(v, Mapping) else float(_num(v))
+        for k, v in params.items()
+    }
 
 
 def plot_steady_fit(fit: SteadyFit, curves: Curves, path: str | Path, fmt: str = "png") -> None:
@@ -647,7 +688,7 @@ def fit_transient(
     from scipy.optimize import least_squares
 
     p0 = dict(params)
-    bounds = dict(TRANSIENT_FIT if keys is None else keys)
+    bounds = dict(default_keys(TRANSIENT_FIT, params) if keys is None else keys)
     names = tuple(bounds)
     lo = np.array([bounds[n][0] for n in names])
     hi = np.array([bounds[n][1] for n in names])

@@ -1147,17 +1147,19 @@ def _fit_keys(
     return keys
 
 
-def _read_block(path: Path) -> dict[str, float]:
-    """The numeric converter keys of a TOML file (top level or one [[element]])."""
+def _read_block(path: Path) -> dict[str, Any]:
+    """The numeric converter keys of a TOML file (top level or one [[element]]), and its
+    `geometry` table, which replaces the base's radii, coupling terms, area and length."""
     import tomllib
 
-    from drivefeel.calibrate_tc import BASE
+    from drivefeel.calibrate_tc import BASE, with_geometry
 
     with path.open("rb") as f:
         doc = tomllib.load(f)
     els = doc.get("element")
     table = els[0] if isinstance(els, list) and len(els) == 1 else doc
-    out = dict(BASE)
+    geometry = table.get("geometry")
+    out: dict[str, Any] = dict(BASE) if geometry is None else with_geometry(BASE, geometry)
     for k, v in table.items():
         if isinstance(v, int | float) and not isinstance(v, bool) and k != "Q_start":
             out[k] = float(v)
@@ -1170,7 +1172,7 @@ def cmd_calibrate_tc(args: argparse.Namespace) -> int:
     try:
         curves = ctc.read_curves(args.curves, args.k_unit)
         base = _read_block(args.base) if args.base is not None else dict(ctc.BASE)
-        keys = _fit_keys(args.fit, ctc.STEADY_FIT, base)
+        keys = _fit_keys(args.fit, ctc.default_keys(ctc.STEADY_FIT, base), base)
     except (ValueError, OSError) as e:
         print(f"drivefeel calibrate-tc: error: {e}", file=sys.stderr)
         return EXIT_MODEL
@@ -1202,7 +1204,7 @@ def cmd_calibrate_tc_transient(args: argparse.Namespace) -> int:
     try:
         data = ctc.read_transient(args.data)
         params = _read_block(args.converter)
-        keys = _fit_keys(args.fit, ctc.TRANSIENT_FIT, params)
+        keys = _fit_keys(args.fit, ctc.default_keys(ctc.TRANSIENT_FIT, params), params)
     except (ValueError, OSError) as e:
         print(f"drivefeel calibrate-tc-transient: error: {e}", file=sys.stderr)
         return EXIT_MODEL

@@ -173,6 +173,30 @@ def test_calibrate_tc_command(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "missing.csv" in bad.stderr
 
 
+def test_stage1_on_a_stated_torus_fits_only_what_the_geometry_leaves(tmp_path: Path) -> None:
+    # a base with `geometry`: its radii, coupling terms, area and length come from the torus,
+    # so stage 1 fits the angles and the turbine's shock only; the block keeps the torus
+    base_file = REPO / "examples" / "converter" / "Torus258.toml"
+    out = run_cli(
+        "calibrate-tc", CURVES, "--base", base_file, "-o", tmp_path / "c.toml", "--no-plot"
+    )
+    assert out.returncode == 0, out.stderr
+    el = tomllib.loads((tmp_path / "c.toml").read_text())["element"][0]
+    assert el["geometry"] == tomllib.loads(base_file.read_text())["element"][0]["geometry"]
+    assert not set(ctc.GEOMETRY_REPLACES) & set(el)
+    fitted = (tmp_path / "c.toml").read_text().split("# fitted: ")[1].split("\n")[0]
+    assert fitted.split(", ") == [k for k in ctc.STEADY_FIT if k not in ctc.GEOMETRY_REPLACES]
+    # the written block's own curves against physics.md table A (the errors it reports)
+    params = {k: v for k, v in el.items() if k not in ("type", "name", "model")}
+    sel = [i for i, s in enumerate(SR_A) if s <= 0.9]
+    k, tr, _ = ctc.steady_curves(params, [SR_A[i] for i in sel])
+    rms_k = float(np.sqrt(np.mean((k / np.array(K_A)[sel] - 1) ** 2)))
+    rms_tr = float(np.sqrt(np.mean((tr / np.array(TR_A)[sel] - 1) ** 2)))
+    print(out.stdout, rms_k, rms_tr)
+    assert f"K RMS {100 * rms_k:.2f} %, TR RMS {100 * rms_tr:.2f} %" in out.stdout
+    assert rms_k < 0.03 and rms_tr < 0.03, (rms_k, rms_tr)
+
+
 def test_help_explains_every_option() -> None:
     out = run_cli("calibrate-tc", "--help")
     assert out.returncode == 0, out.stderr

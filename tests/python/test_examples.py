@@ -15,10 +15,13 @@ REPO = Path(__file__).resolve().parents[2]
 def _runnable(path: Path) -> bool:
     """Model and experiment files run; a vehicle file runs through an experiment that names it,
     an engine data block is included by presets, a sweep file runs in test_sweep.py, a
-    measurement's channel map and a fit's parameters file in test_measured.py and test_fit.py."""
+    measurement's channel map and a fit's parameters file in test_measured.py and test_fit.py,
+    a converter block (no [model] or [experiment]: calibrate-tc's --base) in
+    test_calibrate_tc.py."""
     head = "\n" + path.read_text(encoding="utf-8")
     tables = ("\n[vehicle]", "\n[sweep]", "\n[channels]", "\n[fit]")
-    return not any(t in head for t in tables) and "engines" not in path.parts
+    runs = "\n[model]" in head or "\n[experiment]" in head
+    return runs and not any(t in head for t in tables) and "engines" not in path.parts
 
 
 EXAMPLES = sorted(p for p in (REPO / "examples").rglob("*.toml") if _runnable(p))
