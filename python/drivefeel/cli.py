@@ -272,8 +272,10 @@ def _add_calibrate_tc(sub: argparse._SubParsersAction[argparse.ArgumentParser]) 
             "because steady curves cannot determine them: R_impeller (the size; the capacity\n"
             "scales as D^5), A_flow (exactly degenerate with the blade-angle tangents and\n"
             "C_friction), rho (scales every torque), the impeller angles and the other loss\n"
-            "coefficients (they trade with each other). The block's comments name the keys\n"
-            "that end on a bound.\n"
+            "coefficients (they trade with each other). A --base block with a geometry\n"
+            "table keeps its radii, coupling terms, area and length from the torus: the fit\n"
+            "then frees only the angles and the turbine's shock. The block's comments name\n"
+            "the keys that end on a bound.\n"
             "\n"
             "Writes the converter block (an [[element]]-ready TOML block with model =\n"
             '"dynamic", every key, comment lines with the RMS errors, stall TR and coupling\n'
