@@ -101,8 +101,9 @@ impl Coeffs {
     }
 }
 
-/// The validated loss table `lossTable` (5 columns) of `item` under `key`, or the ideal one.
-fn loss_table(item: &Item, key: &str, rows: Option<Vec<Vec<f64>>>) -> Result<[Table1D; 4]> {
+/// The validated loss table `lossTable` (5 columns) of `item` under `key`, or the ideal one
+/// (also the check of a vehicle slot's per-gear loss rows, model/lepelletier.rs).
+pub fn loss_table(item: &Item, key: &str, rows: Option<Vec<Vec<f64>>>) -> Result<[Table1D; 4]> {
     let rows = rows.unwrap_or_else(|| vec![vec![0.0, 1.0, 1.0, 0.0, 0.0]]);
     if rows[0][0] < 0.0 {
         return Err(item.err(Some(key), "the speeds (first column) must be >= 0"));

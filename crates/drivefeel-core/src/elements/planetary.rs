@@ -207,23 +207,33 @@ pub fn parse(
     Ok(Some(Box::new(set)))
 }
 
-fn planetary(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
-    let z_s = req_teeth(item, "z_sun")?;
-    let z_r = req_teeth(item, "z_ring")?;
-    ring_larger(item, z_r, z_s, "z_sun")?;
-    assembly(item, &[(z_s + z_r, "z_sun + z_ring")])?;
-    item.finish(&["type", "name"])?;
-    let set = GearSet::declare(item, net, &SIMPLE_MEMBERS);
-    let (s, c, r) = (set.member(0), set.member(1), set.member(2));
-    // z_s (w_s - w_c) + z_r (w_r - w_c) = 0
-    net.constrain(vec![(s, z_s), (r, z_r), (c, -(z_s + z_r))]);
-    Ok(set)
+/// A tooth count `key` of `item`, or `default` when absent (required when `default` is None).
+fn teeth_or(item: &Item, key: &str, default: Option<f64>) -> Result<f64> {
+    match (teeth(item, key)?, default) {
+        (Some(z), _) => Ok(z),
+        (None, Some(d)) => Ok(d),
+        (None, None) => req_teeth(item, key),
+    }
 }
 
-fn ravigneaux(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
-    let z_s1 = req_teeth(item, "z_sun1")?;
-    let z_s2 = req_teeth(item, "z_sun2")?;
-    let z_r = req_teeth(item, "z_ring")?;
+/// The checked tooth counts `(z_sun, z_ring)` of a simple set from `item` (each from
+/// `defaults` when absent; required without them), with the checks of docs/gearsets.md: whole
+/// numbers >= 1, the ring larger than the sun, the assembly condition when `n_planets` is
+/// given. Errors name `item`'s element and key (a vehicle slot's sub-table reads them too).
+pub fn simple_teeth(item: &Item, defaults: Option<[f64; 2]>) -> Result<[f64; 2]> {
+    let z_s = teeth_or(item, "z_sun", defaults.map(|d| d[0]))?;
+    let z_r = teeth_or(item, "z_ring", defaults.map(|d| d[1]))?;
+    ring_larger(item, z_r, z_s, "z_sun")?;
+    assembly(item, &[(z_s + z_r, "z_sun + z_ring")])?;
+    Ok([z_s, z_r])
+}
+
+/// The checked tooth counts `(z_sun1, z_sun2, z_ring)` of a Ravigneaux set, as
+/// [`simple_teeth`]; the pinion counts are checked as tooth counts only.
+pub fn ravigneaux_teeth(item: &Item, defaults: Option<[f64; 3]>) -> Result<[f64; 3]> {
+    let z_s1 = teeth_or(item, "z_sun1", defaults.map(|d| d[0]))?;
+    let z_s2 = teeth_or(item, "z_sun2", defaults.map(|d| d[1]))?;
+    let z_r = teeth_or(item, "z_ring", defaults.map(|d| d[2]))?;
     // Pinion counts do not enter the kinematics; they are validated as tooth counts only
     // (exact coaxiality depends on profile shifts the model does not know).
     teeth(item, "z_pinion_short")?;
@@ -237,6 +247,21 @@ fn ravigneaux(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
             (z_r - z_s1, "z_ring - z_sun1"),
         ],
     )?;
+    Ok([z_s1, z_s2, z_r])
+}
+
+fn planetary(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
+    let [z_s, z_r] = simple_teeth(item, None)?;
+    item.finish(&["type", "name"])?;
+    let set = GearSet::declare(item, net, &SIMPLE_MEMBERS);
+    let (s, c, r) = (set.member(0), set.member(1), set.member(2));
+    // z_s (w_s - w_c) + z_r (w_r - w_c) = 0
+    net.constrain(vec![(s, z_s), (r, z_r), (c, -(z_s + z_r))]);
+    Ok(set)
+}
+
+fn ravigneaux(item: &Item, net: &mut NetBuilder) -> Result<GearSet> {
+    let [z_s1, z_s2, z_r] = ravigneaux_teeth(item, None)?;
     item.finish(&["type", "name"])?;
     let set = GearSet::declare(item, net, &RAVIGNEAUX_MEMBERS);
     let (s1, s2, c, r) = (set.member(0), set.member(1), set.member(2), set.member(3));

@@ -5,6 +5,7 @@
 
 mod compile;
 mod dct;
+mod lepelletier;
 mod outputs;
 pub mod params;
 mod speeds;

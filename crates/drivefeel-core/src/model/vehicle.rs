@@ -28,9 +28,10 @@
 //! mounts is not a degree of freedom of this template). Brake callipers react on the pitch axis.
 //!
 //! The dual-clutch transmission (`[engagement] type = "DualClutch"`, `[gearset] type =
-//! "DualClutchGearset"` and its `[gear_selection]`) is expanded in dct.rs.
+//! "DualClutchGearset"` and its `[gear_selection]`) is expanded in dct.rs, the six-speed
+//! automatic (`[gearset] type = "Lepelletier6"`) in lepelletier.rs.
 
-use super::dct;
+use super::{dct, lepelletier};
 use crate::error::{Error, Result};
 use crate::spec::section;
 use crate::spec::{parse_document, Entries, Item, SVal, V};
@@ -72,7 +73,11 @@ const SLOTS: &[(&str, &[&str], bool)] = &[
         &["Clutch", "WetClutch", "TorqueConverter", "DualClutch"],
         true,
     ),
-    ("gearset", &["FixedGear", "DualClutchGearset"], true),
+    (
+        "gearset",
+        &["FixedGear", "DualClutchGearset", "Lepelletier6"],
+        true,
+    ),
     ("gear_selection", &["Fixed", "DCTController"], false),
     ("driveline", &["Driveline"], true),
     ("chassis", &["Chassis"], true),
@@ -419,9 +424,10 @@ fn expand_vehicle(
         get("brakes").unwrap(),
     );
     let dct = gs.kind == "DualClutchGearset";
+    let automatic = gs.kind == "Lepelletier6";
     dct::check_pairing(eng, gs)?;
     match get("gear_selection") {
-        Some(sel) if !dct => {
+        Some(sel) if !dct && !automatic => {
             // The hook where shift logic will go; with a fixed gearset it selects nothing.
             sel.item.opt_f64("gear")?;
             sel.item.finish(&["type"])?;
@@ -469,6 +475,12 @@ fn expand_vehicle(
         if let Some(f_engine) = dct::expand((eng, gs, sel), b, (f_in, r_wheel))? {
             b.speeds.push(("engine".into(), f_engine));
         }
+    } else if automatic {
+        // engine speed per wheel speed: none in neutral (the engine keeps its own start)
+        if let Some(f_engine) = lepelletier::expand(gs, get("gear_selection"), b, f_in)? {
+            b.speeds.push(("engine".into(), f_engine));
+        }
+        engagement(eng, b)?;
     } else {
         let f_engine = fixed_gear(gs, b, f_in)?;
         b.speeds.push(("engine".into(), f_engine));
@@ -482,6 +494,14 @@ fn expand_vehicle(
     let mut outputs = default_outputs(&eng.kind);
     if controller {
         outputs.extend(CONTROLLER_OUTPUTS.iter().map(|s| s.to_string()));
+    }
+    if automatic {
+        // the shift elements' torques (docs/vehicle-templates.md)
+        outputs.extend(
+            lepelletier::ELEMENTS
+                .iter()
+                .map(|x| format!("gearset_{x}.tau")),
+        );
     }
     Ok((vname, outputs))
 }
