@@ -237,6 +237,7 @@ UNIT_TABLES = {
     ("dct.md", 1): "DCTController",
     ("vehicle-templates.md", 0): "DualClutchGearset",
     ("vehicle-templates.md", 1): "DualClutchGearset.gear",
+    ("vehicle-templates.md", 2): "Lepelletier6",
 }
 
 

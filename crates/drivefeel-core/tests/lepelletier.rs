@@ -119,7 +119,8 @@ fn gear_outputs() -> Vec<String> {
     o
 }
 
-/// The chassis' default wheel radius (m), which ATCar.toml keeps.
+/// The chassis' default wheel radius (m), which ATCar.toml keeps (not 1/pi).
+#[allow(clippy::approx_constant)]
 const R_WHEEL: f64 = 0.318;
 
 /// The car's speed with the input at 262 rad/s (2500 rpm) in a gear of `ratio` (signed: the car
@@ -233,8 +234,9 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
         b.swap(c, p);
         for i in c + 1..n {
             let f = a[i][c] / a[c][c];
-            for j in c..n {
-                a[i][j] -= f * a[c][j];
+            let (top, rest) = a.split_at_mut(i);
+            for (x, t) in rest[0][c..].iter_mut().zip(&top[c][c..]) {
+                *x -= f * t;
             }
             b[i] -= f * b[c];
         }
@@ -328,8 +330,8 @@ fn element_torques_match_the_balance_of_the_train() {
         let (mut dev, mut dev0, mut size, mut stat) =
             ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2], 0.0f64);
         let t_eng = col(&r, "engagement.tau");
-        for k in 0..t_eng.len() {
-            let t_in = -t_eng[k];
+        for (k, &t) in t_eng.iter().enumerate() {
+            let t_in = -t;
             let load: [f64; 6] =
                 std::array::from_fn(|m| BODIES[m].1 * col(&r, &format!("{}.a", BODIES[m].0))[k]);
             let x = member_balance(els, t_in, load);

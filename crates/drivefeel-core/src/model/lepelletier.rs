@@ -122,6 +122,9 @@ struct Gear {
     speeds: [f64; 6],
 }
 
+/// `lossMap`'s rows `(gear label, [w, eta_mf1, eta_mf2, tau_bf1, tau_bf2])` and the key's line.
+type LossRows = (Vec<(String, Vec<f64>)>, usize);
+
 /// The parsed slot.
 struct Train {
     pg1: ([f64; 2], usize),
@@ -131,8 +134,7 @@ struct Train {
     p_max: [f64; 5],
     /// Member inertias with their lines, in the order of [`INERTIAS`].
     j: [(f64, usize); 7],
-    /// `lossMap` rows per gear label, with the key's line.
-    losses: Option<(Vec<(String, Vec<f64>)>, usize)>,
+    losses: Option<LossRows>,
 }
 
 /// Expand `[gearset] type = "Lepelletier6"` and its `[gear_selection]` (`Fixed`). `f_out`: the
@@ -248,15 +250,16 @@ fn rank(rows: &[[i128; 6]]) -> usize {
             continue;
         };
         m.swap(r, p);
-        for i in r + 1..m.len() {
-            let (pv, f) = (m[r][c], m[i][c]);
+        let top = m[r];
+        for row in m.iter_mut().skip(r + 1) {
+            let (pv, f) = (top[c], row[c]);
             let mut g = 0;
-            for j in 0..6 {
-                m[i][j] = pv * m[i][j] - f * m[r][j];
-                g = gcd(g, m[i][j]);
+            for (x, t) in row.iter_mut().zip(top) {
+                *x = pv * *x - f * t;
+                g = gcd(g, *x);
             }
             if g > 1 {
-                m[i].iter_mut().for_each(|x| *x /= g);
+                row.iter_mut().for_each(|x| *x /= g);
             }
         }
         r += 1;
@@ -403,7 +406,7 @@ fn engagement_table(it: &Item, pg1: [f64; 2], rv: [f64; 3]) -> Result<Vec<Gear>>
 
 /// `lossMap = [[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2], ...]`: the rows of each gear, every
 /// gear of the engagement table with rows, each gear's rows a valid `lossTable`.
-fn loss_map(it: &Item, gears: &[Gear]) -> Result<Option<(Vec<(String, Vec<f64>)>, usize)>> {
+fn loss_map(it: &Item, gears: &[Gear]) -> Result<Option<LossRows>> {
     let Some((_, line, v)) = it.raw("lossMap") else {
         return Ok(None);
     };

@@ -423,11 +423,15 @@ fn type_of(t: &Entries) -> Option<&str> {
 }
 
 /// The kind of a table inside a table of `kind`: its own `type`, or what the template reads it
-/// as (a dual clutch's `K1`, `K2` are wet clutches; a DCT gearset's `gear_<g>` are gears).
+/// as (a dual clutch's `K1`, `K2` and an automatic's shift elements `A` ... `E` are wet
+/// clutches; a DCT gearset's `gear_<g>` are gears).
 fn sub_kind<'a>(kind: Option<&str>, key: &str, t: &'a Entries) -> Option<&'a str> {
     match (type_of(t), kind) {
         (Some(ty), _) => Some(ty),
         (None, Some("DualClutch")) if key == "K1" || key == "K2" => Some("WetClutch"),
+        (None, Some("Lepelletier6")) if ["A", "B", "C", "D", "E"].contains(&key) => {
+            Some("WetClutch")
+        }
         (None, Some("DualClutchGearset")) if key.starts_with("gear_") => {
             Some("DualClutchGearset.gear")
         }

@@ -167,6 +167,27 @@ pub const UNITS: &[(&str, &[(&str, &str)])] = &[
         ],
     ),
     (
+        "Lepelletier6",
+        &[
+            ("pg1", ""),
+            ("ravigneaux", ""),
+            ("engagement", ""),
+            ("A", ""),
+            ("B", ""),
+            ("C", ""),
+            ("D", ""),
+            ("E", ""),
+            ("J_input", "kg m^2"),
+            ("J_carrier1", "kg m^2"),
+            ("J_sun1", "kg m^2"),
+            ("J_sun2", "kg m^2"),
+            ("J_carrier2", "kg m^2"),
+            ("J_ring", "kg m^2"),
+            ("J_output", "kg m^2"),
+            ("lossMap", "rows [gear, rad/s, 1, 1, N m, N m]"),
+        ],
+    ),
+    (
         "DualClutchGearset.gear",
         &[
             ("ratio", "1"),

@@ -423,17 +423,8 @@ fn expand_vehicle(
         get("chassis").unwrap(),
         get("brakes").unwrap(),
     );
-    let dct = gs.kind == "DualClutchGearset";
     let automatic = gs.kind == "Lepelletier6";
     dct::check_pairing(eng, gs)?;
-    match get("gear_selection") {
-        Some(sel) if !dct && !automatic => {
-            // The hook where shift logic will go; with a fixed gearset it selects nothing.
-            sel.item.opt_f64("gear")?;
-            sel.item.finish(&["type"])?;
-        }
-        _ => {}
-    }
     let transverse = template == "front_wheel_drive";
     // Engine and mounts.
     b.element(
@@ -468,24 +459,7 @@ fn expand_vehicle(
         "front_wheel_drive" => driveline_axle(dl, b, Axle::Front, false, Reaction::Transverse)?,
         _ => four_wheel_drive(dl, b)?,
     };
-    if dct {
-        // engine speed per wheel speed: none in neutral (the engine keeps its own start)
-        let r_wheel = wheel_radius(&ch.item)?;
-        let sel = get("gear_selection");
-        if let Some(f_engine) = dct::expand((eng, gs, sel), b, (f_in, r_wheel))? {
-            b.speeds.push(("engine".into(), f_engine));
-        }
-    } else if automatic {
-        // engine speed per wheel speed: none in neutral (the engine keeps its own start)
-        if let Some(f_engine) = lepelletier::expand(gs, get("gear_selection"), b, f_in)? {
-            b.speeds.push(("engine".into(), f_engine));
-        }
-        engagement(eng, b)?;
-    } else {
-        let f_engine = fixed_gear(gs, b, f_in)?;
-        b.speeds.push(("engine".into(), f_engine));
-        engagement(eng, b)?;
-    }
+    transmission((eng, gs, get("gear_selection")), ch, b, f_in)?;
     brakes(br, b)?;
     if let Some((v, line)) = start {
         start_speeds(&ch.item, b, v, line)?;
@@ -504,6 +478,43 @@ fn expand_vehicle(
         );
     }
     Ok((vname, outputs))
+}
+
+/// The engagement, gearset and gear selection slots: the dual-clutch transmission (dct.rs), the
+/// six-speed automatic (lepelletier.rs) or a fixed gear, each behind its engagement device.
+/// `f_in`: the gearset output's speed per unit wheel speed; the engine's follows from the gear
+/// (none in neutral: the engine keeps its own start).
+fn transmission(
+    (eng, gs, sel): (&Slot, &Slot, Option<&Slot>),
+    ch: &Slot,
+    b: &mut Builder,
+    f_in: f64,
+) -> Result<()> {
+    let f_engine = match gs.kind.as_str() {
+        "DualClutchGearset" => {
+            let r_wheel = wheel_radius(&ch.item)?;
+            dct::expand((eng, gs, sel), b, (f_in, r_wheel))?
+        }
+        "Lepelletier6" => {
+            let f = lepelletier::expand(gs, sel, b, f_in)?;
+            engagement(eng, b)?;
+            f
+        }
+        _ => {
+            if let Some(sel) = sel {
+                // The hook where shift logic will go; with a fixed gearset it selects nothing.
+                sel.item.opt_f64("gear")?;
+                sel.item.finish(&["type"])?;
+            }
+            let f = fixed_gear(gs, b, f_in)?;
+            engagement(eng, b)?;
+            Some(f)
+        }
+    };
+    if let Some(f) = f_engine {
+        b.speeds.push(("engine".into(), f));
+    }
+    Ok(())
 }
 
 /// The outputs of an experiment that lists none, for the engagement device `kind`.
