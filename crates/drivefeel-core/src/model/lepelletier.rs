@@ -347,7 +347,7 @@ fn kinematics(
 /// two shift elements, checked by the kinematics.
 fn engagement_table(it: &Item, pg1: [f64; 2], rv: [f64; 3]) -> Result<Vec<Gear>> {
     let Some(t) = it.sub("engagement")? else {
-        let err = |m: String| it.err(Some("type"), m);
+        let err = |m: String| it.err(Some("engagement"), m);
         return GEARS
             .iter()
             .zip(TABLE_6HP26)
