@@ -28,9 +28,10 @@
 //! mounts is not a degree of freedom of this template). Brake callipers react on the pitch axis.
 //!
 //! The dual-clutch transmission (`[engagement] type = "DualClutch"`, `[gearset] type =
-//! "DualClutchGearset"` and its `[gear_selection]`) is expanded in dct.rs.
+//! "DualClutchGearset"` and its `[gear_selection]`) is expanded in dct.rs, the six-speed
+//! automatic (`[gearset] type = "Lepelletier6"`) in lepelletier.rs.
 
-use super::dct;
+use super::{dct, lepelletier};
 use crate::error::{Error, Result};
 use crate::spec::section;
 use crate::spec::{parse_document, Entries, Item, SVal, V};
@@ -72,7 +73,11 @@ const SLOTS: &[(&str, &[&str], bool)] = &[
         &["Clutch", "WetClutch", "TorqueConverter", "DualClutch"],
         true,
     ),
-    ("gearset", &["FixedGear", "DualClutchGearset"], true),
+    (
+        "gearset",
+        &["FixedGear", "DualClutchGearset", "Lepelletier6"],
+        true,
+    ),
     ("gear_selection", &["Fixed", "DCTController"], false),
     ("driveline", &["Driveline"], true),
     ("chassis", &["Chassis"], true),
@@ -418,16 +423,8 @@ fn expand_vehicle(
         get("chassis").unwrap(),
         get("brakes").unwrap(),
     );
-    let dct = gs.kind == "DualClutchGearset";
+    let automatic = gs.kind == "Lepelletier6";
     dct::check_pairing(eng, gs)?;
-    match get("gear_selection") {
-        Some(sel) if !dct => {
-            // The hook where shift logic will go; with a fixed gearset it selects nothing.
-            sel.item.opt_f64("gear")?;
-            sel.item.finish(&["type"])?;
-        }
-        _ => {}
-    }
     let transverse = template == "front_wheel_drive";
     // Engine and mounts.
     b.element(
@@ -462,18 +459,7 @@ fn expand_vehicle(
         "front_wheel_drive" => driveline_axle(dl, b, Axle::Front, false, Reaction::Transverse)?,
         _ => four_wheel_drive(dl, b)?,
     };
-    if dct {
-        // engine speed per wheel speed: none in neutral (the engine keeps its own start)
-        let r_wheel = wheel_radius(&ch.item)?;
-        let sel = get("gear_selection");
-        if let Some(f_engine) = dct::expand((eng, gs, sel), b, (f_in, r_wheel))? {
-            b.speeds.push(("engine".into(), f_engine));
-        }
-    } else {
-        let f_engine = fixed_gear(gs, b, f_in)?;
-        b.speeds.push(("engine".into(), f_engine));
-        engagement(eng, b)?;
-    }
+    transmission((eng, gs, get("gear_selection")), ch, b, f_in)?;
     brakes(br, b)?;
     if let Some((v, line)) = start {
         start_speeds(&ch.item, b, v, line)?;
@@ -483,7 +469,52 @@ fn expand_vehicle(
     if controller {
         outputs.extend(CONTROLLER_OUTPUTS.iter().map(|s| s.to_string()));
     }
+    if automatic {
+        // the shift elements' torques (docs/vehicle-templates.md)
+        outputs.extend(
+            lepelletier::ELEMENTS
+                .iter()
+                .map(|x| format!("gearset_{x}.tau")),
+        );
+    }
     Ok((vname, outputs))
+}
+
+/// The engagement, gearset and gear selection slots: the dual-clutch transmission (dct.rs), the
+/// six-speed automatic (lepelletier.rs) or a fixed gear, each behind its engagement device.
+/// `f_in`: the gearset output's speed per unit wheel speed; the engine's follows from the gear
+/// (none in neutral: the engine keeps its own start).
+fn transmission(
+    (eng, gs, sel): (&Slot, &Slot, Option<&Slot>),
+    ch: &Slot,
+    b: &mut Builder,
+    f_in: f64,
+) -> Result<()> {
+    let f_engine = match gs.kind.as_str() {
+        "DualClutchGearset" => {
+            let r_wheel = wheel_radius(&ch.item)?;
+            dct::expand((eng, gs, sel), b, (f_in, r_wheel))?
+        }
+        "Lepelletier6" => {
+            let f = lepelletier::expand(gs, sel, b, f_in)?;
+            engagement(eng, b)?;
+            f
+        }
+        _ => {
+            if let Some(sel) = sel {
+                // The hook where shift logic will go; with a fixed gearset it selects nothing.
+                sel.item.opt_f64("gear")?;
+                sel.item.finish(&["type"])?;
+            }
+            let f = fixed_gear(gs, b, f_in)?;
+            engagement(eng, b)?;
+            Some(f)
+        }
+    };
+    if let Some(f) = f_engine {
+        b.speeds.push(("engine".into(), f));
+    }
+    Ok(())
 }
 
 /// The outputs of an experiment that lists none, for the engagement device `kind`.
