@@ -697,3 +697,58 @@ fn bad_shift_elements_losses_and_selection() {
         "did you mean 'J_sun1'",
     );
 }
+
+/// Braked in Drive (first gear, brake 0.6, pedal 0, lock-up open) for 6 s: the converter at
+/// stall loads the engine from the start; with the car's `idle_settled` the idle governor holds
+/// idle within 50 rpm (issue 21 item 5); started on the unloaded integral it sags by more.
+#[test]
+fn braked_in_drive_the_engine_holds_idle() {
+    use drivefeel_core::model::params::parse_assignment;
+    let path = common::examples_dir().join("paper/ATCarFixedGear.toml");
+    let sets = [
+        "driver.brake=[[0.0, 0.6], [6.0, 0.6]]",
+        "driver.pedal=[[0.0, 0.0], [6.0, 0.0]]",
+        "driver.clutch=[[0.0, 0.0], [6.0, 0.0]]",
+        "simulation.stop_time=6.0",
+        "simulation.outputs=[\"engine.w\", \"chassis.x\"]",
+    ];
+    let rpm_band = |extra: &[&str]| {
+        let ovs: Vec<_> = sets
+            .iter()
+            .chain(extra)
+            .map(|s| parse_assignment(s, "-s").expect("assignment"))
+            .collect();
+        let r = Model::from_file_with(&path, &ovs)
+            .and_then(|m| m.simulate())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(r.energy.relative_residual.abs() < 1e-6, "{:?}", r.energy);
+        let rpm: Vec<f64> = col(&r, "engine.w")
+            .iter()
+            .map(|w| w * 30.0 / std::f64::consts::PI)
+            .collect();
+        let lo = rpm.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = rpm.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // the body's travel from 2 to 4 s, once the driveline has wound up under the stall
+        // torque (the run starts unwound: 2.7e-6 m of sway in the first 2 s)
+        let (t, x) = (col(&r, "time"), col(&r, "chassis.x"));
+        let held: Vec<f64> = (0..t.len())
+            .filter(|&k| (2.0..=4.0).contains(&t[k]))
+            .map(|k| x[k])
+            .collect();
+        let travel = held.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - held.iter().copied().fold(f64::INFINITY, f64::min);
+        (lo, hi, travel)
+    };
+    let (lo, hi, travel) = rpm_band(&[]);
+    let (lo0, _, _) = rpm_band(&["engine.idle_settled=false"]);
+    println!("braked in D: body travel from 2 to 4 s {travel:.2e} m");
+    assert!(travel < 1e-6, "{travel}");
+    println!(
+        "braked in D: {lo:.2} to {hi:.2} rpm (idle 700); unsettled start: down to {lo0:.2} rpm"
+    );
+    assert!(lo > 650.0 && hi < 750.0, "{lo} .. {hi}");
+    assert!(
+        lo0 < lo - 20.0,
+        "the unsettled start must sag further: {lo0} vs {lo}"
+    );
+}
