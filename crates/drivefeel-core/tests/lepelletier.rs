@@ -718,9 +718,8 @@ fn braked_in_drive_the_engine_holds_idle() {
             .chain(extra)
             .map(|s| parse_assignment(s, "-s").expect("assignment"))
             .collect();
-        let r = Model::from_file_with(&path, &ovs)
-            .and_then(|m| m.simulate())
-            .unwrap_or_else(|e| panic!("{e}"));
+        let m = Model::from_file_with(&path, &ovs).unwrap_or_else(|e| panic!("{e}"));
+        let r = m.simulate().unwrap_or_else(|e| panic!("{e}"));
         assert!(r.energy.relative_residual.abs() < 1e-6, "{:?}", r.energy);
         let rpm: Vec<f64> = col(&r, "engine.w")
             .iter()

@@ -325,6 +325,13 @@ impl Params {
     /// Reads and checks the parameters of `item` (does not reject unknown keys: the caller's
     /// [`Item::finish`] does, knowing which other keys it accepts).
     pub fn from_item(item: &Item) -> Result<Params> {
+        // the flow terms first when given as keys: a converter switched to `dynamic` is first
+        // told what it lacks most (its radii)
+        let geometry = item.sub("geometry")?;
+        let keyed = match geometry {
+            None => flow_terms(item)?,
+            Some(_) => Default::default(),
+        };
         let mut tan_out = [0.0; 3];
         let mut tan_in = [0.0; 3];
         let mut c_sh = [0.0; 3];
@@ -336,7 +343,8 @@ impl Params {
             j[k] = positive(item, &format!("J_{n}"), "kg m^2")?;
         }
         let rho = density(item)?;
-        let (r, s, area, lf) = match item.sub("geometry")? {
+        let (r, s, area, lf) = match geometry {
+            None => keyed,
             Some(g) => {
                 let d = from_geometry(item, &g, (tan_in, tan_out), rho)?;
                 for (jk, fluid) in j.iter_mut().zip(d.j_fluid) {
@@ -344,7 +352,6 @@ impl Params {
                 }
                 (d.r, d.s, d.area, d.lf)
             }
-            None => flow_terms(item)?,
         };
         let c_f = item.non_negative_or("C_friction", 0.0)?;
         let q_start = item.opt_f64(Q_START)?;
