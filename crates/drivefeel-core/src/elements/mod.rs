@@ -6,6 +6,7 @@
 //! generalized forces, writes the derivatives of the states it owns, declares root functions
 //! for its kinks, and reports stored energy and power for the energy audit.
 
+pub mod at_controller;
 pub mod backlash;
 pub mod chassis;
 pub mod compliance;

@@ -6,8 +6,9 @@
 use super::friction::{self, Friction};
 use super::lossy_gear::{self, LossyGear};
 use super::{
-    backlash, chassis, constraints, dct_controller, differential, engine, inertia, mounts,
-    planetary, rolling_wheel, shaft, sources, split_type, spring_damper, torque_converter, Element,
+    at_controller, backlash, chassis, constraints, dct_controller, differential, engine, inertia,
+    mounts, planetary, rolling_wheel, shaft, sources, split_type, spring_damper, torque_converter,
+    Element,
 };
 use crate::error::{Error, Result};
 use crate::network::{Domain, NetBuilder};
@@ -105,6 +106,7 @@ pub const REGISTRY: &[Entry] = &[
     Entry { name: "PowertrainMount", domains: R, parse: |d| element(mounts::parse(d.domain, d.base, d.item, d.net)) },
     Entry { name: "IdealRollingWheel", domains: R, parse: |d| Ok(Built::Element(rolling_wheel::parse(d.item, d.net)?)) },
     Entry { name: "DCTController", domains: R, parse: |d| element(dct_controller::parse(d.base, d.item, d.net, d.sigs)) },
+    Entry { name: "ATController", domains: R, parse: |d| element(at_controller::parse(d.base, d.item, d.net, d.sigs)) },
     Entry { name: "Chassis", domains: T, parse: |d| element(chassis::parse(d.domain, d.base, d.item, d.net, d.sigs)) },
 ];
 
