@@ -1,0 +1,296 @@
+//! The automatic transmission controller (`ATController`, docs/automatic.md) on the six-speed
+//! Lepelletier train of `examples/driveline/ATBench.toml`: a power-on 1-2 up-shift with its
+//! torque and inertia phases, every up-shift of a part-load run, power-off down-shifts, a
+//! kickdown 6-3 through 4, manual mode, the lock-up schedule, the energy audit of every run,
+//! and the errors of a bad calibration.
+
+use drivefeel_core::{Model, SimResult};
+use nalgebra::{Matrix6, Vector6};
+
+mod common;
+use common::{check_error, col, events, example_src, line_of, load_error};
+
+/// The car: r_wheel / final drive.
+const V_PER_W: f64 = 0.32 / 3.15;
+const ELEMENTS: [&str; 5] = ["A", "B", "C", "D", "E"];
+/// Each gear's two elements (the 6HP26's table).
+const TABLE: [[usize; 2]; 6] = [[0, 3], [0, 2], [0, 1], [0, 4], [1, 4], [2, 4]];
+
+fn bench() -> String {
+    example_src("driveline/ATBench.toml")
+}
+
+fn run(src: &str) -> SimResult {
+    let r = Model::from_str(src, "ATBench.toml")
+        .unwrap_or_else(|e| panic!("{e}"))
+        .simulate()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let a = &r.energy;
+    println!("audit: relative residual {:.2e}", a.relative_residual);
+    assert!(a.relative_residual.abs() < 1e-6, "{a:?}");
+    r
+}
+
+/// Row index of the first output at or after `t`.
+fn idx(r: &SimResult, t: f64) -> usize {
+    col(r, "time").iter().position(|&x| x >= t).unwrap()
+}
+
+fn at(r: &SimResult, name: &str, t: f64) -> f64 {
+    col(r, name)[idx(r, t)]
+}
+
+/// The exact ratio of gear `g` (1-based) by the tooth counts.
+fn ratio_of(g: usize) -> f64 {
+    members(g, 1.0)[0]
+}
+
+/// The member speeds (in, c1, s1, s2, c2, r) of gear `g` (1-based) at ring speed `w_r`.
+fn members(g: usize, w_r: f64) -> [f64; 6] {
+    let mut m = Matrix6::<f64>::zeros();
+    let rows: [[f64; 6]; 3] = [
+        [71.0, -108.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 38.0, -123.0, 85.0],
+        [0.0, 0.0, 31.0, 0.0, 54.0, -85.0],
+    ];
+    let slip = |k: usize| -> [f64; 6] {
+        match k {
+            0 => [0.0, -1.0, 1.0, 0.0, 0.0, 0.0],
+            1 => [0.0, -1.0, 0.0, 1.0, 0.0, 0.0],
+            2 => [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            3 => [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            _ => [-1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        }
+    };
+    let all = [
+        rows[0],
+        rows[1],
+        rows[2],
+        slip(TABLE[g - 1][0]),
+        slip(TABLE[g - 1][1]),
+    ];
+    for (i, r) in all.iter().enumerate() {
+        for j in 0..6 {
+            m[(i, j)] = r[j];
+        }
+    }
+    m[(5, 5)] = 1.0;
+    let mut b = Vector6::zeros();
+    b[5] = w_r;
+    let w = m.lu().solve(&b).unwrap();
+    std::array::from_fn(|k| w[k])
+}
+
+/// The bench started at `v_kmh` in gear `g` (every body at its speed, engine and turbine
+/// locked), `stop` s long, with the pedal table `pedal`.
+fn at_speed(g: usize, v_kmh: f64, stop: f64, pedal: &str) -> String {
+    let w_r = v_kmh / 3.6 / V_PER_W;
+    let w = members(g, w_r);
+    let mut src = bench()
+        .replace("stop_time = 20.0", &format!("stop_time = {stop}"))
+        .replace(
+            "table = [[0.0, 0.0], [0.5, 0.0], [1.0, 0.35], [40.0, 0.35]]",
+            &format!("table = {pedal}"),
+        )
+        .replace(
+            "final_drive = 3.15\n",
+            &format!("final_drive = 3.15\nstart_gear = {g}\n"),
+        );
+    let set = |src: &mut String, name: &str, w: f64| {
+        let head = format!("name = \"{name}\"");
+        let pos = src.find(&head).unwrap_or_else(|| panic!("{name}")) + head.len();
+        src.insert_str(pos, &format!("\nw_start = {w}"));
+    };
+    for (name, k) in [
+        ("m_in", 0),
+        ("m_c1", 1),
+        ("m_s1", 2),
+        ("m_s2", 3),
+        ("m_c2", 4),
+        ("m_r", 5),
+    ] {
+        set(&mut src, name, w[k]);
+    }
+    set(&mut src, "engine", w[0]);
+    set(&mut src, "wheel", w_r / 3.15);
+    set(&mut src, "car", w_r / 3.15);
+    src
+}
+
+/// No tie-up: more than two elements carry torque only in a torque phase (phase 2) or in the
+/// first 3 T_actuator = 60 ms of an inertia phase (the off-going line's lag to its release),
+/// and there no element's torque reverses against its sign in gear by more than 2 % of its
+/// torque in gear (the off-going pack, its line lagging, is loaded backward for a fraction of
+/// a millisecond as the inertia phase starts, until it breaks away); never four. Returns the
+/// largest reversal as a fraction of the in-gear torque.
+fn no_tie_up(r: &SimResult) -> f64 {
+    let (t, phase) = (col(r, "time"), col(r, "tcu.phase"));
+    let taus: Vec<&[f64]> = ELEMENTS
+        .iter()
+        .map(|e| col(r, &format!("{e}.tau")))
+        .collect();
+    let mut sign = [0.0; 5];
+    let mut level = [0.0; 5];
+    let mut worst = 0.0_f64;
+    let mut t_phase = 0.0;
+    for k in 0..phase.len() {
+        if k > 0 && phase[k] != phase[k - 1] {
+            t_phase = t[k];
+        }
+        let carrying: Vec<usize> = (0..5).filter(|&e| taus[e][k].abs() > 1e-9).collect();
+        if phase[k] <= 1.0 {
+            for e in 0..5 {
+                sign[e] = if taus[e][k].abs() > 1e-9 {
+                    taus[e][k].signum()
+                } else {
+                    0.0
+                };
+                level[e] = taus[e][k].abs();
+            }
+        }
+        assert!(carrying.len() <= 3, "t = {}: {carrying:?}", t[k]);
+        if carrying.len() == 3 {
+            let lag = phase[k] == 3.0 && t[k] - t_phase < 0.06;
+            assert!(
+                phase[k] == 2.0 || lag,
+                "three carry at {} (phase {})",
+                t[k],
+                phase[k]
+            );
+            for &e in carrying.iter().filter(|&&e| sign[e] != 0.0) {
+                if taus[e][k].signum() != sign[e] {
+                    worst = worst.max(taus[e][k].abs() / level[e]);
+                }
+                assert!(
+                    taus[e][k].signum() == sign[e] || taus[e][k].abs() <= 0.02 * level[e],
+                    "{} reverses at {} by {} of {} N m (tie-up)",
+                    ELEMENTS[e],
+                    t[k],
+                    taus[e][k],
+                    level[e]
+                );
+            }
+        }
+    }
+    worst
+}
+
+/// `∫ |tau w_rel| dt` of element `e` over `[t0, t1]` (trapezoidal on the output grid).
+fn energy(r: &SimResult, e: &str, t0: f64, t1: f64) -> f64 {
+    let (t, tau, w) = (
+        col(r, "time"),
+        col(r, &format!("{e}.tau")),
+        col(r, &format!("{e}.w_rel")),
+    );
+    let (a, b) = (idx(r, t0), idx(r, t1));
+    (a..b)
+        .map(|k| 0.5 * (t[k + 1] - t[k]) * ((tau[k] * w[k]).abs() + (tau[k + 1] * w[k + 1]).abs()))
+        .sum()
+}
+
+/// The car's acceleration (m/s^2) and its jerk through a 20 ms moving mean, over `[t0, t1]`.
+fn accel_and_jerk(r: &SimResult, t0: f64, t1: f64) -> (Vec<f64>, f64) {
+    let (t, a) = (col(r, "time"), col(r, "car.a"));
+    let (i0, i1) = (idx(r, t0), idx(r, t1));
+    let n = 4; // 4 x 5 ms
+    let mean: Vec<f64> = (i0..i1)
+        .map(|k| a[k - n..=k].iter().sum::<f64>() / (n + 1) as f64 * 0.32)
+        .collect();
+    let jerk = mean
+        .windows(2)
+        .zip(&t[i0..i1])
+        .map(|(w, _)| (w[1] - w[0]) / (t[i0 + 1] - t[i0]))
+        .fold(0.0_f64, |m, j| m.max(j.abs()));
+    (mean, jerk)
+}
+
+/// A power-on 1-2 up-shift by the schedule: in the torque phase the off-going brake D hands
+/// its torque to the on-coming brake C while the turbine still turns at 1st gear's speed and
+/// the output torque falls toward 2nd gear's level; in the inertia phase, with the engine's
+/// torque reduced, the turbine moves from 1st to 2nd gear's speed; the shift ends with C
+/// stuck and D open, within the calibration's plan.
+#[test]
+fn power_on_upshift_1_2() {
+    let src = bench()
+        .replace("stop_time = 20.0", "stop_time = 7.5")
+        .replace(
+            "\"tcu.v\", \"pedal.y\"]",
+            "\"tcu.v\", \"pedal.y\", \"car.a\", \"D.mode\", \"C.mode\"]",
+        );
+    let r = run(&src);
+    let i = [ratio_of(1), ratio_of(2)];
+    let start = events(&r, "tcu: shift 1 -> 2")[0].0;
+    let torque = events(&r, "tcu: phase Torque")[0].0;
+    let inertia = events(&r, "tcu: phase Inertia")[0].0;
+    let end = events(&r, "tcu: in gear 2 (from 1)");
+    assert_eq!(end.len(), 1);
+    let (end, what) = end[0];
+    assert!(
+        what.contains("C: -1 -> 0"),
+        "C locks as the shift ends: {what}"
+    );
+    let shift_time = end - start;
+    // plan: fill 0.05 + torque phase 0.15 + inertia phase 0.3 (+ close 0.1 at most)
+    println!("1-2: shift {start:.4} s, torque phase {torque:.4}, inertia {inertia:.4}, end {end:.4}: {shift_time:.4} s");
+    assert!((torque - start - 0.05).abs() < 1e-6 && (inertia - torque - 0.15).abs() < 1e-6);
+    assert!(shift_time > 0.2 && shift_time < 0.6, "{shift_time}");
+    let ratio = |t: f64| at(&r, "m_in.w", t) / at(&r, "m_r.w", t);
+    // torque phase: D still stuck, the turbine at 1st gear's ratio, the output torque falling
+    for k in 0..=10 {
+        let t = torque + (inertia - torque) * k as f64 / 10.0 - 1e-4;
+        assert!((ratio(t) - i[0]).abs() < 1e-6 * i[0], "{t}: {}", ratio(t));
+    }
+    let (out0, out1) = (
+        -at(&r, "half.tau", torque),
+        -at(&r, "half.tau", inertia - 1e-3),
+    );
+    println!(
+        "output torque: {out0:.1} -> {out1:.1} N m (2nd gear level {:.1})",
+        out0 * i[1] / i[0]
+    );
+    assert!(
+        out1 < out0 - 0.5 * (out0 - out0 * i[1] / i[0]),
+        "{out0} -> {out1}"
+    );
+    // the off-going D carries less and less, never reversed; C takes over
+    let (d0, d1) = (at(&r, "D.tau", torque), at(&r, "D.tau", inertia - 1e-3));
+    assert!(
+        d0 < 0.0 && d1 < 0.0 && d1.abs() < 0.3 * d0.abs(),
+        "{d0} {d1}"
+    );
+    // inertia phase: the turbine moves from 1st to 2nd gear's ratio, engine torque reduced
+    let mid = 0.5 * (inertia + end);
+    assert!(ratio(mid) < i[0] - 0.1 && ratio(mid) > i[1]);
+    assert_eq!(at(&r, "tcu.torque_factor", mid), 0.6);
+    assert_eq!(at(&r, "tcu.phase", mid), 3.0);
+    let after = end + 0.05;
+    assert!(
+        (ratio(after) - i[1]).abs() < 1e-9 * i[1],
+        "{}",
+        ratio(after)
+    );
+    assert_eq!(at(&r, "C.mode", after), 0.0);
+    assert_eq!(at(&r, "D.mode", after), 2.0);
+    assert_eq!(at(&r, "D.tau", after), 0.0);
+    // flare: the turbine never above 1st gear's speed during the shift
+    let flare = (idx(&r, start)..idx(&r, end))
+        .map(|k| col(&r, "m_in.w")[k] - i[0] * col(&r, "m_r.w")[k])
+        .fold(f64::MIN, f64::max);
+    let (acc, jerk) = accel_and_jerk(&r, start - 0.05, end + 0.1);
+    let hole = acc[10]
+        - acc
+            .iter()
+            .take(acc.len() - 20)
+            .copied()
+            .fold(f64::MAX, f64::min);
+    println!(
+        "flare {flare:.3e} rad/s; torque hole {hole:.3} m/s^2; peak jerk (20 ms mean) {jerk:.2} m/s^3; energy C {:.1} J, D {:.1} J",
+        energy(&r, "C", start, end + 0.01),
+        energy(&r, "D", start, end + 0.01)
+    );
+    assert!(flare < 1e-6, "{flare}");
+    println!(
+        "largest reversal {:.2e} of the in-gear torque",
+        no_tie_up(&r)
+    );
+}
