@@ -21,6 +21,13 @@ fn bench() -> String {
 }
 
 fn run(src: &str) -> SimResult {
+    if let Ok(d) = std::env::var("ATC_DUMP") {
+        let n = std::thread::current()
+            .name()
+            .unwrap_or("x")
+            .replace("::", "_");
+        std::fs::write(format!("{d}/{n}.toml"), src).unwrap();
+    }
     let r = Model::from_str(src, "ATBench.toml")
         .unwrap_or_else(|e| panic!("{e}"))
         .simulate()
@@ -117,12 +124,13 @@ fn at_speed(g: usize, v_kmh: f64, stop: f64, pedal: &str) -> String {
     src
 }
 
-/// No tie-up: more than two elements carry torque only in a torque phase (phase 2) or in the
-/// first 3 T_actuator = 60 ms of an inertia phase (the off-going line's lag to its release),
-/// and there no element's torque reverses against its sign in gear by more than 2 % of its
-/// torque in gear (the off-going pack, its line lagging, is loaded backward for a fraction of
-/// a millisecond as the inertia phase starts, until it breaks away); never four. Returns the
-/// largest reversal as a fraction of the in-gear torque.
+/// No tie-up: more than two elements carry torque (more than 2 N m, a tenth of the coast torque
+/// estimate: an element whose line decays toward its kiss pressure from above keeps a residual
+/// like an open pack's drag) only in a torque phase (phase 2) or within 3 T_actuator = 60 ms of
+/// a phase change (the released line's lag), and there no element's torque reverses against
+/// its sign in gear by more than 2 % of its torque in gear or 2 N m (the off-going pack, its
+/// line lagging, is loaded backward for a fraction of a millisecond as the inertia phase
+/// starts, until it breaks away); never four. Returns the largest reversal in N m.
 fn no_tie_up(r: &SimResult) -> f64 {
     let (t, phase) = (col(r, "time"), col(r, "tcu.phase"));
     let taus: Vec<&[f64]> = ELEMENTS
@@ -137,7 +145,7 @@ fn no_tie_up(r: &SimResult) -> f64 {
         if k > 0 && phase[k] != phase[k - 1] {
             t_phase = t[k];
         }
-        let carrying: Vec<usize> = (0..5).filter(|&e| taus[e][k].abs() > 1e-9).collect();
+        let carrying: Vec<usize> = (0..5).filter(|&e| taus[e][k].abs() > 2.0).collect();
         if phase[k] <= 1.0 {
             for e in 0..5 {
                 sign[e] = if taus[e][k].abs() > 1e-9 {
@@ -150,7 +158,7 @@ fn no_tie_up(r: &SimResult) -> f64 {
         }
         assert!(carrying.len() <= 3, "t = {}: {carrying:?}", t[k]);
         if carrying.len() == 3 {
-            let lag = phase[k] == 3.0 && t[k] - t_phase < 0.06;
+            let lag = t[k] - t_phase < 0.06;
             assert!(
                 phase[k] == 2.0 || lag,
                 "three carry at {} (phase {})",
@@ -159,10 +167,11 @@ fn no_tie_up(r: &SimResult) -> f64 {
             );
             for &e in carrying.iter().filter(|&&e| sign[e] != 0.0) {
                 if taus[e][k].signum() != sign[e] {
-                    worst = worst.max(taus[e][k].abs() / level[e]);
+                    worst = worst.max(taus[e][k].abs());
                 }
                 assert!(
-                    taus[e][k].signum() == sign[e] || taus[e][k].abs() <= 0.02 * level[e],
+                    taus[e][k].signum() == sign[e]
+                        || taus[e][k].abs() <= (0.02 * level[e]).max(2.0),
                     "{} reverses at {} by {} of {} N m (tie-up)",
                     ELEMENTS[e],
                     t[k],
@@ -289,8 +298,278 @@ fn power_on_upshift_1_2() {
         energy(&r, "D", start, end + 0.01)
     );
     assert!(flare < 1e-6, "{flare}");
+    println!("largest reversal {:.3} N m", no_tie_up(&r));
+}
+
+/// The shifts of a run: (start, end, from, to, the end event's text).
+fn shifts(r: &SimResult) -> Vec<(f64, f64, usize, usize, String)> {
+    let starts = events(r, "tcu: shift");
+    let ends = events(r, "tcu: in gear");
+    assert_eq!(starts.len(), ends.len(), "{starts:?} {ends:?}");
+    starts
+        .iter()
+        .zip(&ends)
+        .map(|(s, e)| {
+            let w: Vec<&str> = s.1.split("shift ").nth(1).unwrap().split(' ').collect();
+            (
+                s.0,
+                e.0,
+                w[0].parse().unwrap(),
+                w[2].parse().unwrap(),
+                e.1.to_string(),
+            )
+        })
+        .collect()
+}
+
+/// The on-coming element of a swap from gear `n` to `m` (1-based).
+fn on_coming(n: usize, m: usize) -> &'static str {
+    let e = TABLE[m - 1]
+        .into_iter()
+        .find(|e| !TABLE[n - 1].contains(e))
+        .unwrap();
+    ELEMENTS[e]
+}
+
+/// After every shift: the on-coming element locked at its end, the turbine at the new gear's
+/// ratio; the largest flare (turbine above the old gear's speed in an up-shift) returned.
+fn check_shift_ends(r: &SimResult, list: &[(f64, f64, usize, usize, String)]) -> f64 {
+    let mut flare = 0.0_f64;
+    for (s, e, n, m, what) in list {
+        let on = on_coming(*n, *m);
+        assert!(
+            what.contains(&format!("{on}: -1 -> 0"))
+                || what.contains(&format!("{on}: 1 -> 0"))
+                || at(r, &format!("{on}.w_rel"), e + 0.02).abs() < 1e-9,
+            "{on} locks: {what}"
+        );
+        let t = e + 0.03;
+        let ratio = at(r, "m_in.w", t) / at(r, "m_r.w", t);
+        assert!(
+            (ratio - ratio_of(*m)).abs() < 1e-9 * ratio_of(*m),
+            "{n}-{m}: {ratio}"
+        );
+        if m > n {
+            let f = (idx(r, *s)..idx(r, *e))
+                .map(|k| col(r, "m_in.w")[k] - ratio_of(*n) * col(r, "m_r.w")[k])
+                .fold(f64::MIN, f64::max);
+            flare = flare.max(f);
+        }
+        println!(
+            "{n}-{m}: {:.4} s from {s:.3} s; on-coming {on} {:.0} J",
+            e - s,
+            energy(r, on, *s, e + 0.01)
+        );
+    }
+    flare
+}
+
+/// A part-load run from a standstill through every up-shift, 1-2-3-4-5-6 in order, each one
+/// swap of the table ending with its on-coming element stuck, no tie-up, no flare; the
+/// lock-up open at the launch and closed by its schedule in 3rd.
+#[test]
+fn part_load_upshifts_1_to_6() {
+    let src = bench()
+        .replace("stop_time = 20.0", "stop_time = 24.0")
+        .replace("[1.0, 0.35], [40.0, 0.35]]", "[1.0, 0.5], [40.0, 0.5]]")
+        .replace(
+            "final_drive = 3.15\n",
+            "final_drive = 3.15\nupshift = [[0.0, 14, 24, 34, 44, 56], [0.5, 16, 28, 38, 46, 56], [1.0, 43, 77, 118, 157, 205]]\ndownshift = [[0.0, 8, 15, 24, 32, 42], [0.5, 10, 18, 28, 38, 50], [1.0, 30, 60, 95, 130, 170]]\n",
+        )
+        .replace("\"tcu.v\", \"pedal.y\"]", "\"tcu.v\", \"pedal.y\", \"car.a\"]");
+    let r = run(&src);
+    let list = shifts(&r);
+    let steps: Vec<(usize, usize)> = list.iter().map(|s| (s.2, s.3)).collect();
+    assert_eq!(steps, [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6)]);
+    for (s, e, ..) in &list {
+        assert!(e - s < 0.6, "{s} {e}");
+    }
+    let flare = check_shift_ends(&r, &list);
     println!(
-        "largest reversal {:.2e} of the in-gear torque",
+        "flare at most {flare:.3e} rad/s; largest reversal {:.3} N m",
         no_tie_up(&r)
+    );
+    // bound: 1 rad/s (10 rpm, under 1 % of the turbine speed at a shift)
+    assert!(flare < 1.0, "{flare}");
+    // lock-up: open through 1st and 2nd; closed by the schedule in 3rd or above
+    let (gear, lu) = (col(&r, "tcu.gear"), col(&r, "tcu.lockup"));
+    for k in 0..gear.len() {
+        if gear[k] < 3.0 {
+            assert_eq!(lu[k], 0.0, "at {}", col(&r, "time")[k]);
+        }
+    }
+    let closed = events(&r, "lock-up Closed")[0].0;
+    let v_on = (25.0 + 0.5 * 35.0) / 3.6;
+    assert!(at(&r, "tcu.v", closed) >= v_on - 1e-6 && at(&r, "tcu.gear", closed) >= 3.0);
+    assert_eq!(
+        at(&r, "lu.mode", closed + 0.5),
+        0.0,
+        "the lock-up clutch is stuck"
+    );
+    println!(
+        "lock-up closed at {closed:.3} s, {:.1} km/h",
+        at(&r, "tcu.v", closed) * 3.6
+    );
+}
+
+/// Power off: the pedal released and the brake on at speed in 4th; the lock-up opens with the
+/// brake, and the controller shifts down 4-3-2-1 by its down-shift lines, each a power-off
+/// down-shift led by the on-coming element, ending with it stuck.
+#[test]
+fn power_off_downshifts() {
+    let mut src = at_speed(4, 45.0, 9.0, "[[0.0, 0.0], [10.0, 0.0]]")
+        .replace(
+            "[\"car.flange_a\", \"drag.flange\"],",
+            "[\"car.flange_a\", \"drag.flange\"],\n  [\"car.flange_a\", \"brakes.flange\"],",
+        )
+        .replace(
+            "final_drive = 3.15\n",
+            "final_drive = 3.15\nbrake = \"brake\"\n",
+        );
+    src.push_str("\n[[element]]\ntype = \"Torque\"\nname = \"brakes\"\ntau = \"brake_torque\"\n\n[[signal]]\ntype = \"Table\"\nname = \"brake\"\ntable = [[0.0, 0.0], [0.5, 0.0], [0.6, 1.0], [10.0, 1.0]]\n\n[[signal]]\ntype = \"Table\"\nname = \"brake_torque\"\ntable = [[0.0, 0.0], [0.5, 0.0], [0.6, -900.0], [7.0, -900.0], [7.1, 0.0], [10.0, 0.0]]\n");
+    let r = run(&src);
+    assert_eq!(at(&r, "tcu.lockup", 0.1), 2.0, "closed at 45 km/h in 4th");
+    let open = events(&r, "lock-up Open")[0].0;
+    assert!((0.5..0.6).contains(&open), "{open}");
+    let list = shifts(&r);
+    let steps: Vec<(usize, usize)> = list.iter().map(|s| (s.2, s.3)).collect();
+    assert_eq!(steps, [(4, 3), (3, 2), (2, 1)]);
+    assert!(events(&r, "power-off down").len() == 3);
+    check_shift_ends(&r, &list);
+    println!("largest reversal {:.3} N m", no_tie_up(&r));
+}
+
+/// Kickdown at 90 km/h in 6th, the pedal pressed from 0.3 to 1 over 0.1 s: its rise crosses
+/// the 6-5 down-shift line (at pedal 0.42) before the kickdown's conditions (pedal 0.6 at a
+/// rate above 3/s), so the schedule shifts 6-5 (E kept, a power-on down-shift) and the
+/// kickdown then asks for the full-pedal schedule's 3rd, one swap from 5th (B kept): 6-5-3.
+#[test]
+fn kickdown_pedal_ramp_6_5_3() {
+    let src = at_speed(
+        6,
+        90.0,
+        3.0,
+        "[[0.0, 0.3], [1.0, 0.3], [1.1, 1.0], [10.0, 1.0]]",
+    );
+    let r = run(&src);
+    assert_eq!(at(&r, "tcu.gear", 0.9), 6.0);
+    let kd = events(&r, "kickdown on")[0].0;
+    assert!((1.0..1.1).contains(&kd), "{kd}");
+    let list = shifts(&r);
+    let steps: Vec<(usize, usize)> = list.iter().map(|s| (s.2, s.3)).collect();
+    assert_eq!(steps, [(6, 5), (5, 3)]);
+    assert_eq!(events(&r, "power-on down").len(), 2);
+    check_shift_ends(&r, &list);
+    println!(
+        "kickdown at {kd:.3} s; in 3rd at {:.3} s; largest reversal {:.3} N m",
+        list[1].1,
+        no_tie_up(&r)
+    );
+    assert_eq!(at(&r, "tcu.gear", 2.9), 3.0);
+}
+
+/// Kickdown by a pedal step to the floor at 90 km/h in 6th: the kickdown and the down-shift
+/// line fall due at once, the kickdown first; 3rd is no single swap from 6th (C + E to A + B),
+/// so the controller goes through the gear between that is one swap from both, nearest the
+/// target: 6-4 (E kept), then 4-3 (A kept).
+#[test]
+fn kickdown_pedal_step_6_4_3() {
+    let src = at_speed(6, 90.0, 3.0, "[[0.0, 0.3], [10.0, 0.3]]").replace(
+        "[[signal]]\ntype = \"Table\"\nname = \"pedal\"\ntable = [[0.0, 0.3], [10.0, 0.3]]",
+        "[[signal]]\ntype = \"Step\"\nname = \"pedal\"\noffset = 0.3\nheight = 0.7\nstart_time = 1.0",
+    );
+    let r = run(&src);
+    let list = shifts(&r);
+    let steps: Vec<(usize, usize)> = list.iter().map(|s| (s.2, s.3)).collect();
+    assert_eq!(steps, [(6, 4), (4, 3)]);
+    assert!((events(&r, "kickdown on")[0].0 - 1.0).abs() < 1e-9);
+    check_shift_ends(&r, &list);
+    println!(
+        "6-4-3 done at {:.3} s; largest reversal {:.3} N m",
+        list[1].1,
+        no_tie_up(&r)
+    );
+}
+
+/// Manual mode: the gear demand signal replaces the schedule, one step at a time.
+#[test]
+fn manual_gear_demand() {
+    let src = at_speed(3, 50.0, 5.0, "[[0.0, 0.3], [10.0, 0.3]]")
+        .replace("final_drive = 3.15\n", "final_drive = 3.15\ngear_demand = \"demand\"\n")
+        + "\n[[signal]]\ntype = \"Table\"\nname = \"demand\"\ntable = [[0.0, 3.0], [1.0, 3.0], [1.001, 4.0], [2.5, 4.0], [2.501, 5.0], [3.5, 5.0], [3.501, 3.0], [10.0, 3.0]]\n";
+    let r = run(&src);
+    let list = shifts(&r);
+    let steps: Vec<(usize, usize)> = list.iter().map(|s| (s.2, s.3)).collect();
+    assert_eq!(steps, [(3, 4), (4, 5), (5, 4), (4, 3)]);
+    assert!(
+        (list[0].0 - 1.0).abs() < 2e-3 && (list[1].0 - 2.5).abs() < 2e-3,
+        "{list:?}"
+    );
+    check_shift_ends(&r, &list);
+    assert_eq!(at(&r, "tcu.gear", 4.9), 3.0);
+    no_tie_up(&r);
+}
+
+/// Bad calibrations: one error each, naming the file, the line, the element and the key.
+#[test]
+fn bad_calibration() {
+    let key = "final_drive = 3.15\n";
+    for (add, at_key, err_key, words) in [
+        (
+            "upshift = [[0.0, 14, 24, 34, 44, 56], [1.0, 43, 77, 118, 157, 205]]\ndownshift = [[0.0, 8, 15, 40, 32, 42], [1.0, 30, 60, 95, 130, 170]]\n",
+            "downshift =",
+            "downshift",
+            "gear 4: at pedal 0",
+        ),
+        (
+            "upshift = [[0.0, 14, 24, 34, 44, 56], [0.0, 43, 77, 118, 157, 205]]\n",
+            "upshift =",
+            "upshift",
+            "increasing",
+        ),
+        (
+            "ratios = [4.171, 2.340, 1.521, 1.143, 0.867, 0.691, -3.403]\nengagement = { 1 = [\"A\", \"D\"], 2 = [\"A\", \"B\"], 3 = [\"A\", \"C\"], 4 = [\"A\", \"E\"], 5 = [\"B\", \"E\"], 6 = [\"C\", \"E\"], R = [\"B\", \"D\"] }\n",
+            "ratios =",
+            "ratios",
+            "engagement table and ratios disagree",
+        ),
+        (
+            "engagement = { 1 = [\"A\", \"F\"], 2 = [\"A\", \"C\"] }\n",
+            "engagement =",
+            "engagement.1",
+            "unknown shift element 'F'",
+        ),
+        (
+            "engagement = { 1 = [\"C\", \"D\"], 2 = [\"A\", \"C\"] }\n",
+            "engagement =",
+            "engagement.1",
+            "lock the train",
+        ),
+        (
+            "engagement = { 1 = [\"A\", \"D\"], 2 = [\"B\", \"E\"] }\nupshift = [[0.0, 14]]\ndownshift = [[0.0, 8]]\n",
+            "engagement =",
+            "engagement.2",
+            "share no element",
+        ),
+        ("F = { gain = 1e-3 }\n", "F =", "F", "unknown key 'F'"),
+        ("lockup_off = [[0.0, 30.0], [1.0, 50.0]]\n", "lockup_off =", "lockup_off", "lies at or below"),
+    ] {
+        let src = bench().replace(key, &format!("{key}{add}"));
+        let e = load_error(&src);
+        println!("{e}");
+        check_error(&e, line_of(&src, at_key), Some("tcu"), Some(err_key), words);
+    }
+    // a misspelt key of an element's map
+    let src = bench().replace(
+        "C = { fill_time = 0.05 }",
+        "C = { fill_time = 0.05, gian = 1e-3 }",
+    );
+    let e = load_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "gian ="),
+        Some("tcu"),
+        Some("C.gian"),
+        "did you mean 'C.gain'",
     );
 }

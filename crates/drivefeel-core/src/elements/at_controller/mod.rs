@@ -33,8 +33,8 @@
 //! clamped to `[0, p_max]`. `T_est = pedal T_max` (turbine torque estimate, the converter's
 //! torque ratio near coupling taken as 1). A shift from gear n to m (one swap: off-going Y of
 //! n, on-coming X of m, the common element held at `p_max`), `x` the phase's time fraction,
-//! `T_tr = T_est` power on (pedal >= `power_on_pedal`), `T_coast` power off, `T_h = max(T_tr,
-//! T_coast)`:
+//! `T_tr = T_est` power on (pedal >= `power_on_pedal`), power off the converter's coast torque
+//! (with its curves and the lock-up open) or else `T_coast`, `T_h = max(T_tr, T_coast)`:
 //!
 //! ```text
 //! up-shifts and power-off down-shifts (the on-coming element leads):
@@ -48,7 +48,8 @@
 //! fill     as above (Y holds s_f c_Y T_est)
 //! inertia  X at p_fill; Y: c_Y (T_est - L), the turbine rises along the same plan (dw0 < 0);
 //!          ends at |s| = w_sync
-//! torque   X: s_f c_X T_est x;  Y: c_Y T_est (1 - x); X locks as the slip crosses 0
+//! torque   X: s_f c_X T_h (its full share at once);  Y: c_Y T_est (1 - x); X locks as the
+//!          slip crosses 0
 //! ```
 //!
 //! `J = J_turbine`, plus `J_engine` while the lock-up is closed. After a shift the torque factor
@@ -358,6 +359,11 @@ impl AtController {
         }
     }
 
+    /// Whether the turbine torque comes from the converter's curves (given, lock-up open).
+    fn estimates_converter(&self, s: &Sense) -> bool {
+        self.cal.converter.is_some() && self.lockup_state(s) == Lockup::Open
+    }
+
     /// The inertia phase's turbine torque beyond the load: it moves the slip along
     /// `s* = dw0 ((1 - x)^2 - eps)` (a soft landing), `L = J (-ds*/dt sign(dw0) + w_c e)`.
     fn landing_torque(&self, s: &Sense) -> f64 {
@@ -414,11 +420,13 @@ impl AtController {
         } else {
             1.0
         };
-        let t_est = self.turbine_torque(s, k).max(0.0);
-        let t_tr = if self.st.power_on {
-            t_est
-        } else {
-            c.coast_torque
+        let t_turb = self.turbine_torque(s, k);
+        let t_est = t_turb.max(0.0);
+        // coasting: the converter's coast torque when its curves are known, else the estimate
+        let t_tr = match (self.st.power_on, self.estimates_converter(s)) {
+            (true, _) => t_est,
+            (false, true) => (-t_turb).max(0.0),
+            (false, false) => c.coast_torque,
         };
         let t_h = t_tr.max(c.coast_torque);
         let x = |d: f64| ((s.t - self.st.t_phase) / d).clamp(0.0, 1.0);
@@ -445,8 +453,9 @@ impl AtController {
                 p[off] = m_off.pressure(c_off * (t_est - self.landing_torque(s)));
             }
             (Lead::OffGoing, _) => {
+                // X holds its full share at once (it locks as the slip crosses 0), Y hands over
                 let xt = x(c.t_torque);
-                p[on] = m_on.pressure(c.safety * c_on * t_est * xt);
+                p[on] = m_on.pressure(c.safety * c_on * t_h);
                 p[off] = m_off.pressure(c_off * t_est * (1.0 - xt));
             }
         }

@@ -600,7 +600,7 @@ pub fn calibration(item: &Item, n_fwd: usize) -> Result<Calibration> {
         converter: converter(item)?,
         coast_torque: item.non_negative_or("coast_torque", 20.0)?,
         power_on_pedal: item.positive_or("power_on_pedal", 0.05)?,
-        w_sync: item.positive_or("sync_slip_rpm", 30.0)? * RPM,
+        w_sync: item.positive_or("sync_slip_rpm", 150.0)? * RPM,
         j_turbine: item.positive_or("J_turbine", 0.1)?,
         j_engine: item.positive_or("J_engine", 0.3)?,
         kd_pedal: item.positive_or("kickdown_pedal", 0.95)?,
