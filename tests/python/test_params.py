@@ -235,6 +235,8 @@ UNIT_TABLES = {
     ("wet-clutch.md", 0): "WetClutch",
     ("dct.md", 0): "DCTController",
     ("dct.md", 1): "DCTController",
+    ("automatic.md", 0): "ATController",
+    ("automatic.md", 1): "ATController.map",
     ("vehicle-templates.md", 0): "DualClutchGearset",
     ("vehicle-templates.md", 1): "DualClutchGearset.gear",
 }

@@ -157,6 +157,7 @@ const EXAMPLES: &[&str] = &[
     "driveline/ShaftOverload.toml",
     "driveline/ShaftPropshaft.toml",
     "driveline/DCTBench.toml",
+    "driveline/ATBench.toml",
     "converter/Launch10sDynamic.toml",
     "converter/LockupEngagement.toml",
     "vehicles/EngineRunUp.toml",

@@ -30,8 +30,11 @@
 //! `s = w_t - i_m w_o` and commands element torques `c_X T` for turbine torques `T`.
 //!
 //! Torque maps: element (and lock-up) `k`: `T = g_k (p - p_kiss,k)`, `p = p_kiss + T/g`,
-//! clamped to `[0, p_max]`. `T_est = pedal T_max` (turbine torque estimate, the converter's
-//! torque ratio near coupling taken as 1). A shift from gear n to m (one swap: off-going Y of
+//! clamped to `[0, p_max]`. Turbine torque estimate `T_est`: with the converter's curves and
+//! the lock-up open, the converter's `TR(SR) C(SR) w_e^2` (an engine torque reduction reaches
+//! the turbine only through the converter's slip); else the engine's torque by the ECU's model
+//! `T_mot(w_e) + pedal (T_full(w_e) - T_mot(w_e))` (default `T_full = torque_estimate`,
+//! `T_mot = 0`), times the torque factor in a reduced inertia phase. A shift from gear n to m (one swap: off-going Y of
 //! n, on-coming X of m, the common element held at `p_max`), `x` the phase's time fraction,
 //! `T_tr = T_est` power on (pedal >= `power_on_pedal`), power off the converter's coast torque
 //! (with its curves and the lock-up open) or else `T_coast`, `T_h = max(T_tr, T_coast)`:
@@ -329,9 +332,9 @@ impl AtController {
         (on, off, com)
     }
 
-    /// The engine's torque at the pedal by the ECU's model, `T_mot(w_e) + pedal (T_full(w_e)
-    /// - T_mot(w_e))`, at least 0: the turbine torque estimate (the converter's torque ratio
-    /// near coupling taken as 1).
+    /// The engine's torque at the pedal by the ECU's model,
+    /// `T_mot(w_e) + pedal (T_full(w_e) - T_mot(w_e))`, at least 0: the turbine torque
+    /// estimate without the converter's curves (its torque ratio near coupling taken as 1).
     fn torque_estimate(&self, s: &Sense) -> f64 {
         let (f, m) = (
             self.cal.full_load.eval(s.w_e),

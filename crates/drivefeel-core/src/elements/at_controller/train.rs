@@ -86,8 +86,9 @@ fn solve(mut m: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
         for r in 0..6 {
             if r != c {
                 let f = m[r][c] / m[c][c];
-                for k in c..6 {
-                    m[r][k] -= f * m[c][k];
+                let pivot = m[c];
+                for (x, y) in m[r].iter_mut().zip(pivot).skip(c) {
+                    *x -= f * y;
                 }
                 b[r] -= f * b[c];
             }
@@ -184,8 +185,8 @@ mod tests {
         for ((label, els), (i, f)) in TABLE_6HP26.iter().zip(want) {
             let g = gear_train(&TEETH_6HP26, *els).unwrap();
             assert!((g.ratio - i).abs() < 1e-6, "{label}: {}", g.ratio);
-            for k in 0..2 {
-                assert!((g.factor[k] - f[k]).abs() < 1e-6, "{label}: {:?}", g.factor);
+            for (got, want) in g.factor.iter().zip(f) {
+                assert!((got - want).abs() < 1e-6, "{label}: {:?}", g.factor);
             }
         }
     }
