@@ -559,6 +559,19 @@ fn bad_calibration() {
         println!("{e}");
         check_error(&e, line_of(&src, at_key), Some("tcu"), Some(err_key), words);
     }
+    // the slot's tooth-count tables pass through (n_planets accepted); a ring too small is
+    // an error at its key
+    let slot = "pg1 = { z_sun = 37, z_ring = 71, n_planets = 4 }\nravigneaux = { z_sun1 = 31, z_sun2 = 38, z_ring = 85, n_planets = 3 }\n";
+    Model::from_str(&bench().replace(key, &format!("{key}{slot}")), "ok.toml").unwrap();
+    let src = bench().replace(key, &format!("{key}pg1 = {{ z_sun = 71, z_ring = 37 }}\n"));
+    let e = load_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "pg1 ="),
+        Some("tcu"),
+        Some("pg1.z_ring"),
+        "more teeth",
+    );
     // a misspelt key of an element's map
     let src = bench().replace(
         "C = { fill_time = 0.05 }",

@@ -103,7 +103,9 @@ const PACKS: [(f64, f64); 5] = [
 const AREAS: [f64; 5] = [0.0100, 0.0110, 0.0080, 0.0160, 0.0100];
 
 /// `pg1 = { z_sun, z_ring }`, `ravigneaux = { z_sun1, z_sun2, z_ring }` (the 6HP26's by
-/// default), whole numbers >= 1, rings larger than their suns.
+/// default), whole numbers >= 1, rings larger than their suns. The gear sets' other keys
+/// (`n_planets`, the pinion counts) are accepted and not used, so that the Lepelletier6 slot's
+/// tables pass through unchanged (the slot checks them).
 pub fn teeth(item: &Item) -> Result<Teeth> {
     let mut z = TEETH_6HP26;
     let count = |t: &Item, key: &str, d: f64| -> Result<f64> {
@@ -118,7 +120,7 @@ pub fn teeth(item: &Item) -> Result<Teeth> {
         if z.pg1[1] <= z.pg1[0] {
             return Err(t.err(Some("z_ring"), "the ring must have more teeth than the sun"));
         }
-        t.finish(&[])?;
+        t.finish(&["n_planets"])?;
     }
     if let Some(t) = item.sub("ravigneaux")? {
         z.rv = [
@@ -132,7 +134,7 @@ pub fn teeth(item: &Item) -> Result<Teeth> {
                 "the ring must have more teeth than both suns",
             ));
         }
-        t.finish(&[])?;
+        t.finish(&["n_planets", "z_pinion_short", "z_pinion_long"])?;
     }
     Ok(z)
 }
