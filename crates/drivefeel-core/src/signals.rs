@@ -469,6 +469,27 @@ pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<I
     }
 }
 
+/// The driven signal a controller writes, named by `key` (default `dflt`).
+pub fn driven_slot(item: &Item, key: &str, dflt: &str, sigs: &Signals) -> Result<usize> {
+    let name = item.opt_str(key)?.unwrap_or_else(|| dflt.to_string());
+    driven_named(item, key, &name, sigs)
+}
+
+/// The driven signal `name`: it must exist and be of type `Driven` (errors at `key`).
+pub fn driven_named(item: &Item, key: &str, name: &str, sigs: &Signals) -> Result<usize> {
+    match sigs.index(name) {
+        Some(i) if sigs.is_driven(i) => Ok(i),
+        Some(_) => Err(item.err(
+            Some(key),
+            format!("signal '{name}' must be of type \"Driven\" (the controller writes it)"),
+        )),
+        None => Err(item.err(
+            Some(key),
+            format!("no signal '{name}': declare it with type = \"Driven\""),
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

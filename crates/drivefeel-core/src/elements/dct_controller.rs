@@ -46,7 +46,7 @@
 use super::{Ctx, Element};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{input, Input, Signals};
+use crate::signals::{driven_named, driven_slot, input, Input, Signals};
 use crate::spec::{Item, NumOrSignal};
 use crate::table::Table1D;
 
@@ -291,27 +291,6 @@ pub fn parse(
             t_shift_end: f64::NEG_INFINITY,
         },
     })))
-}
-
-/// The driven signal named by `key` (default `dflt`).
-fn driven_slot(item: &Item, key: &str, dflt: &str, sigs: &Signals) -> Result<usize> {
-    let name = item.opt_str(key)?.unwrap_or_else(|| dflt.to_string());
-    driven_named(item, key, &name, sigs)
-}
-
-/// The driven signal `name`: it must exist and be of type `Driven` (errors at `key`).
-fn driven_named(item: &Item, key: &str, name: &str, sigs: &Signals) -> Result<usize> {
-    match sigs.index(name) {
-        Some(i) if sigs.is_driven(i) => Ok(i),
-        Some(_) => Err(item.err(
-            Some(key),
-            format!("signal '{name}' must be of type \"Driven\" (the controller writes it)"),
-        )),
-        None => Err(item.err(
-            Some(key),
-            format!("no signal '{name}': declare it with type = \"Driven\""),
-        )),
-    }
 }
 
 /// `gears = ["1", ..., "R"]`, `ratios`, `shafts` (1 or 2): a gear's sleeve force is the

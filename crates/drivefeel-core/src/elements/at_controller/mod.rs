@@ -75,7 +75,7 @@ mod train;
 use super::{Ctx, Element};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{Input, Signals};
+use crate::signals::{driven_slot, Input, Signals};
 use crate::spec::Item;
 use parse::{common, Calibration, ElemMap, Gear};
 
@@ -209,10 +209,7 @@ pub fn parse(
     let n_fwd = gears.iter().filter(|g| g.label != "R").count();
     let maps = parse::element_maps(item, sigs)?;
     let lockup = parse::lockup_map(item, sigs)?;
-    let torque_name = item
-        .opt_str("torque_factor_signal")?
-        .unwrap_or_else(|| "tcu_torque_factor".into());
-    let slot_torque = parse::driven_named(item, "torque_factor_signal", &torque_name, sigs)?;
+    let slot_torque = driven_slot(item, "torque_factor_signal", "tcu_torque_factor", sigs)?;
     let mut driven: Vec<usize> = maps.iter().map(|m| m.slot).collect();
     driven.extend([lockup.slot, slot_torque]);
     let pedal = parse::signal(item, "pedal", Some("pedal"), sigs)?.expect("a default");

@@ -5,7 +5,7 @@
 
 use super::train::{gear_train, Teeth, ELEMENTS, TABLE_6HP26, TEETH_6HP26};
 use crate::error::Result;
-use crate::signals::{input, Input, Signals};
+use crate::signals::{driven_named, input, Input, Signals};
 use crate::spec::{Item, NumOrSignal, V};
 use crate::table::Table1D;
 
@@ -298,21 +298,6 @@ fn check_ratios(item: &Item, gears: &[Gear]) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// The driven signal `name`: it must exist and be of type `Driven` (errors at `key`).
-pub fn driven_named(item: &Item, key: &str, name: &str, sigs: &Signals) -> Result<usize> {
-    match sigs.index(name) {
-        Some(i) if sigs.is_driven(i) => Ok(i),
-        Some(_) => Err(item.err(
-            Some(key),
-            format!("signal '{name}' must be of type \"Driven\" (the controller writes it)"),
-        )),
-        None => Err(item.err(
-            Some(key),
-            format!("no signal '{name}': declare it with type = \"Driven\""),
-        )),
-    }
 }
 
 /// A torque map `{ p_kiss, gain, p_max, fill_time, fill_pressure }` under `key`.
