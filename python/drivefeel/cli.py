@@ -204,6 +204,8 @@ def _add_compare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
             "                 demand; engine and gearbox input speeds; acceleration; clutch\n"
             "                 demand\n"
             "  fig10.png      Figure 10: the longitudinal jerk, filtered as the metrics filter it\n"
+            "  fig11.png      Figure 11 (the converter launch): driver demands; impeller and\n"
+            "                 turbine speeds; acceleration; jerk (first run solid, second dashed)\n"
             "  comparison.csv, comparison.md\n"
             "                 delay, peak acceleration and peak jerk per run, and the ratios of\n"
             "                 every later run to the first\n"
@@ -1008,6 +1010,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         f"compare.{fmt}": lambda p: experiment.launch_figure(runs, p, configs),
         f"fig9.{fmt}": lambda p: experiment.fig9(runs, p, configs),
         f"fig10.{fmt}": lambda p: experiment.fig10(runs, p, configs),
+        f"fig11.{fmt}": lambda p: experiment.fig11(runs, p, configs),
         "comparison.csv": lambda p: p.write_text(experiment.comparison_csv(rows), "utf-8"),
         "comparison.md": lambda p: p.write_text(experiment.comparison_markdown(rows), "utf-8"),
     }

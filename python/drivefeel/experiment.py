@@ -8,7 +8,8 @@ driveability metrics on a result with that table (with the shift and clutch-enga
 of `drivefeel.shifts`), and draws the launch figures: the overview of `drivefeel run` (driver
 demands, speeds, acceleration, jerk), and for `drivefeel compare` the source paper's Figure 9
 (accelerator demand; engine and gearbox input speeds; longitudinal acceleration; clutch
-demand) and Figure 10 (longitudinal jerk), with the table of delay, peak acceleration and jerk.
+demand), Figure 10 (longitudinal jerk) and Figure 11 (the converter launch: demands, impeller and
+turbine speeds, acceleration, jerk), with the table of delay, peak acceleration and jerk.
 """
 
 from __future__ import annotations
@@ -216,6 +217,46 @@ def fig10(
                 sig["t"], sig["jerk"], color=f"C{i % 10}", linewidth=1.0, label=f"{label} ({cut})"
             )
     return _finish(fig, ax, ("jerk [m/s³]",), path, title)
+
+
+# Figure 11's speed lines: (column, name in the legend, colour): the impeller turns with the
+# crank, the turbine with the gearbox input.
+CONVERTER_SPEEDS = (("engine.w", "impeller", "C0"), ("gearset_in.w", "turbine", "C1"))
+# Figure 11's driver demands: (column, name, colour).
+DEMANDS = (("pedal.y", "pedal", "C2"), ("brake.y", "brake", "C3"))
+# Line style of each run in Figure 11: the first (the steady converter) solid, the second (the
+# dynamic one) dashed, then dotted and dash-dotted.
+RUN_STYLES = ("-", "--", ":", "-.")
+
+
+def fig11(
+    runs: Sequence[tuple[str, Mapping[str, Array]]],
+    path: str | os.PathLike[str] | None = None,
+    config: metrics.MetricsConfig | Sequence[metrics.MetricsConfig] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The source paper's Figure 11 (the steady against the dynamic converter launch): driver
+    demands (`pedal.y`, `brake.y`); impeller and turbine speeds (`engine.w`, `gearset_in.w`) in
+    rpm; longitudinal acceleration and jerk as the metrics filter them. One colour per quantity,
+    one line style per run: the first solid, the second (the dynamic converter in
+    examples/paper/ATLaunch*.toml) dashed. Missing columns are left out."""
+    configs = _configs(config, len(runs))
+    fig, ax = _figure(4, 10.0)
+    for i, ((label, r), cfg) in enumerate(zip(runs, configs, strict=True)):
+        style, t = RUN_STYLES[i % len(RUN_STYLES)], r["time"]
+        for name, what, color in DEMANDS:
+            if name in r:
+                ax[0].plot(t, r[name], style, color=color, linewidth=1.0, label=f"{label} {what}")
+        for name, what, color in CONVERTER_SPEEDS:
+            if name in r:
+                y = r[name] * RPM
+                ax[1].plot(t, y, style, color=color, linewidth=1.0, label=f"{label} {what}")
+        sig = _filtered(r, cfg)
+        if sig is not None:
+            ax[2].plot(sig["t"], sig["a_f"], style, color="C4", linewidth=1.0, label=label)
+            ax[3].plot(sig["t"], sig["jerk"], style, color="C5", linewidth=1.0, label=label)
+    ylabels = ("demand [-]", "speed [rpm]", "acceleration [m/s²]", "jerk [m/s³]")
+    return _finish(fig, ax, ylabels, path, title)
 
 
 # The comparison table: (metric key, column title, unit).

@@ -51,11 +51,29 @@ fn exact_ratio(g: &str) -> f64 {
 fn write_case(tag: &str, edit: impl Fn(String) -> String, exp: &str) -> (PathBuf, String) {
     let dir = std::env::temp_dir().join(format!("drivefeel-at-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let veh = edit(example_src("paper/ATCar.toml"));
+    let veh = edit(fixed_first(&example_src("paper/ATCar.toml")));
     std::fs::write(dir.join("ATCar.toml"), &veh).unwrap();
     let path = dir.join("Exp.toml");
-    std::fs::write(&path, exp).unwrap();
+    std::fs::write(&path, exp.replace(FIXED_SET, "")).unwrap();
     (path, veh)
+}
+
+/// ATCarFixedGear.toml's own selection of first gear (taken out: these cases edit the car's).
+const FIXED_SET: &str = "set = { gear_selection = { type = \"Fixed\", gear = 1 } }";
+
+/// The car's `[gear_selection]` (its controller) replaced by the Fixed selection of first gear,
+/// so that the cases here can edit the gear in the vehicle file.
+fn fixed_first(car: &str) -> String {
+    let start = car
+        .find("\n[gear_selection]")
+        .expect("the car has a gear selection")
+        + 1;
+    let end = car[start + 1..]
+        .find("\n[")
+        .map_or(car.len(), |k| start + 1 + k + 1);
+    let fixed =
+        "[gear_selection]\ntype = \"Fixed\"\ngear = 1                       # 1..6, \"R\" or 0\n\n";
+    format!("{}{fixed}{}", &car[..start], &car[end..])
 }
 
 fn in_gear(g: &str) -> impl Fn(String) -> String + '_ {

@@ -262,23 +262,13 @@ pub fn parse(
     if base != "Engine" || dom == Some(Domain::Translational) {
         return Ok(None);
     }
-    let data = match item.opt_str("preset")? {
-        Some(n) => Some(preset(&n).ok_or_else(|| {
-            item.err(
-                Some("preset"),
-                format!("unknown preset '{n}' (known: {})", PRESETS.join(", ")),
-            )
-        })?),
-        None => None,
-    };
+    let data = preset_of(item)?;
     let d = data.as_ref();
-    let j = match d {
-        Some(d) => item.positive_or("J", d.j)?,
-        None => item.positive("J")?,
-    };
-    let scale = speed_scale(item)?;
-    let full_rows = table(item, "full_load", scale, d.map(|d| &d.full_load))?;
-    let mot_rows = table(item, "motoring", scale, d.map(|d| &d.motoring))?;
+    let TorqueTables {
+        j,
+        full_load: full_rows,
+        motoring: mot_rows,
+    } = torque_tables(item)?;
     let full = Held::new(&full_rows).map_err(|m| item.err(Some("full_load"), m))?;
     let mot = Held::new(&mot_rows).map_err(|m| item.err(Some("motoring"), m))?;
     check_full_above_motoring(item, &full_rows, &mot_rows, &full, &mot)?;
@@ -353,6 +343,44 @@ fn speed_scale(item: &Item) -> Result<f64> {
             format!("unknown speed unit '{u}' (expected \"rpm\" or \"rad/s\")"),
         )),
     }
+}
+
+/// The preset an `Engine` table names, if any.
+fn preset_of(item: &Item) -> Result<Option<EngineData>> {
+    match item.opt_str("preset")? {
+        Some(n) => Ok(Some(preset(&n).ok_or_else(|| {
+            item.err(
+                Some("preset"),
+                format!("unknown preset '{n}' (known: {})", PRESETS.join(", ")),
+            )
+        })?)),
+        None => Ok(None),
+    }
+}
+
+/// An engine's crank inertia (kg m^2) and its full-load and motoring tables (rows `[rad/s,
+/// N m]`): the preset's unless the table gives its own.
+pub struct TorqueTables {
+    pub j: f64,
+    pub full_load: Vec<Vec<f64>>,
+    pub motoring: Vec<Vec<f64>>,
+}
+
+/// The [`TorqueTables`] of an `Engine` table (also what a transmission controller's torque
+/// model reads, model/lepelletier.rs).
+pub fn torque_tables(item: &Item) -> Result<TorqueTables> {
+    let data = preset_of(item)?;
+    let d = data.as_ref();
+    let j = match d {
+        Some(d) => item.positive_or("J", d.j)?,
+        None => item.positive("J")?,
+    };
+    let scale = speed_scale(item)?;
+    Ok(TorqueTables {
+        j,
+        full_load: table(item, "full_load", scale, d.map(|d| &d.full_load))?,
+        motoring: table(item, "motoring", scale, d.map(|d| &d.motoring))?,
+    })
 }
 
 /// A `[speed, torque]` table in SI (speeds converted once), or the preset's.

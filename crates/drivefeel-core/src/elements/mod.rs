@@ -93,6 +93,12 @@ pub trait Element: Send + Sync {
     }
     /// Writes the own states `x` for trim value `v` at the start velocities `u0`.
     fn set_trim(&self, _v: f64, _u0: &[f64], _x: &mut [f64]) {}
+    /// A velocity the hybrid layer sets after the initial event from the others, before the
+    /// start trims (hybrid/trim.rs): `row . u = value`, the row one of the element's own
+    /// independent velocities (a converter's torus flow at its steady state). Default: none.
+    fn start_speed(&self, _u0: &[f64]) -> Option<(Row, f64)> {
+        None
+    }
     /// Add generalized forces to `f` and write the derivatives `dx` of the own states `x`; `dx`
     /// may be left unwritten when `c.derivs` is false.
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]);

@@ -96,9 +96,17 @@ pub fn parse(
     }
     let (sr, tr, cap) = curves(item)?;
     super::torque_converter_dynamic::check_given_keys(item)?;
-    let jp = item.non_negative_or("J_impeller", 0.0)?;
-    let jt = item.non_negative_or("J_turbine", 0.0)?;
-    let js = item.non_negative_or("J_stator", 0.0)?;
+    let mut j = [
+        item.non_negative_or("J_impeller", 0.0)?,
+        item.non_negative_or("J_turbine", 0.0)?,
+        item.non_negative_or("J_stator", 0.0)?,
+    ];
+    // with a stated torus the J_* are the metal parts: the fluid is added, as the dynamic
+    // model does
+    if let Some(fluid) = super::torque_converter_dynamic::fluid_inertias(item)? {
+        j.iter_mut().zip(fluid).for_each(|(j, f)| *j += f);
+    }
+    let [jp, jt, js] = j;
     let mut allowed = vec!["type", "name"];
     allowed.extend(
         super::torque_converter_dynamic::KEYS
@@ -143,6 +151,17 @@ pub fn parse(
         rt: Row::default(),
         rs: Row::default(),
     })))
+}
+
+/// The steady curves a converter table gives (speed ratios, torque ratios, capacity factors
+/// `C` in N m s^2/rad^2), checked; none when it gives no `SR` (a dynamic model from its
+/// geometry alone). What a transmission controller's turbine torque estimate reads.
+#[allow(clippy::type_complexity)]
+pub fn steady_curves(item: &Item) -> Result<Option<(Vec<f64>, Vec<f64>, Vec<f64>)>> {
+    match item.has("SR") {
+        true => curves(item).map(Some),
+        false => Ok(None),
+    }
 }
 
 /// The steady model's curves, checked: speed ratios, torque ratios, capacity factors.

@@ -151,7 +151,7 @@ pub struct Params {
     /// Coupling terms S_i (m^2) and element inertias I_i (kg m^2).
     s: [f64; 3],
     j: [f64; 3],
-    q_start: Option<f64>,
+    q_start: QStart,
     /// Half-width of the band where the shock loss reverses (m^3/s).
     q_eps: f64,
 }
@@ -274,7 +274,7 @@ pub fn check_given_keys(item: &Item) -> Result<()> {
     }
     item.non_negative_or("C_friction", 0.0)?;
     density(item)?; // rho, or an oil at a temperature (850 kg/m^3 when neither is given)
-    item.opt_f64(Q_START)?;
+    q_start(item)?;
     if item.has("Q_eps") {
         q_eps(item)?;
     }
@@ -282,6 +282,44 @@ pub fn check_given_keys(item: &Item) -> Result<()> {
         super::torque_converter_geometry::Torus::from_item(&g)?;
     }
     Ok(())
+}
+
+/// The fluid inertias (kg m^2) of impeller, turbine and stator that `geometry` gives (none
+/// without it): the steady model adds them to its `J_*` as the dynamic model does, so that
+/// `model` alone switches a converter with the same inertias.
+pub fn fluid_inertias(item: &Item) -> Result<Option<[f64; 3]>> {
+    let Some(g) = item.sub("geometry")? else {
+        return Ok(None);
+    };
+    let torus = super::torque_converter_geometry::Torus::from_item(&g)?;
+    Ok(Some(
+        torus.derive([0.0; 3], [0.0; 3], density(item)?).j_fluid,
+    ))
+}
+
+/// The torus flow at the start (`Q_start`).
+#[derive(Debug, Clone, Copy)]
+pub enum QStart {
+    /// Not given: the fluid at rest unless the initial speeds fix it.
+    Rest,
+    /// A flow, m^3/s.
+    Given(f64),
+    /// `"steady"`: the steady flow at the start speeds (`Element::start_speed`).
+    Steady,
+}
+
+fn q_start(item: &Item) -> Result<QStart> {
+    let Some((_, _, v)) = item.raw(Q_START) else {
+        return Ok(QStart::Rest);
+    };
+    match (&v.v, v.as_f64()) {
+        (V::Str(s), _) if s == "steady" => Ok(QStart::Steady),
+        (_, Some(q)) if q.is_finite() => Ok(QStart::Given(q)),
+        _ => Err(item.err(
+            Some(Q_START),
+            "expected a flow in m^3/s or \"steady\" (the steady flow at the start speeds)",
+        )),
+    }
 }
 
 /// Exit radii, coupling terms, flow area and streamline length given as keys.
@@ -354,7 +392,7 @@ impl Params {
             }
         };
         let c_f = item.non_negative_or("C_friction", 0.0)?;
-        let q_start = item.opt_f64(Q_START)?;
+        let q_start = q_start(item)?;
         let q_eps = q_eps(item)?;
         let p = Params {
             r,
@@ -810,12 +848,23 @@ impl Element for DynamicConverter {
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {
         let mut v: Vec<(Row, f64, bool)> =
             (0..3).map(|k| (self.rows[k].clone(), 0.0, false)).collect();
-        v.push((
-            self.rows[3].clone(),
-            self.p.q_start.unwrap_or(0.0),
-            self.p.q_start.is_some(),
-        ));
+        let (q, given) = match self.p.q_start {
+            QStart::Given(q) => (q, true),
+            _ => (0.0, false),
+        };
+        v.push((self.rows[3].clone(), q, given));
         v
+    }
+    /// `Q_start = "steady"`: the torus flow of the stable steady state at the start speeds of
+    /// impeller and turbine (the stator on its one-way clutch), as if the converter had run
+    /// there for long; none when no steady flow exists there.
+    fn start_speed(&self, u0: &[f64]) -> Option<(Row, f64)> {
+        if !matches!(self.p.q_start, QStart::Steady) {
+            return None;
+        }
+        let (wp, wt) = (self.rows[0].dot(u0), self.rows[1].dot(u0));
+        let s = self.p.steady(wp, wt, Stator::Auto).ok()?;
+        Some((self.rows[3].clone(), s.q))
     }
     fn speed_key(&self) -> &'static str {
         Q_START

@@ -22,7 +22,8 @@ impl System {
     /// move a settlement). The mode changes and the trims, for the event log.
     pub fn start_event(&mut self, t0: f64, y: &mut [f64]) -> Result<EventOutcome> {
         let mut init = self.handle_event(t0, y, true, None)?;
-        let trims = self.trim_start(t0, y);
+        let mut trims = self.start_speeds(y);
+        trims.extend(self.trim_start(t0, y));
         if !trims.is_empty() {
             let again = self.handle_event(t0, y, false, None)?;
             init.changes.extend(trims);
@@ -30,6 +31,23 @@ impl System {
             init.ke_loss += again.ke_loss;
         }
         Ok(init)
+    }
+
+    /// Sets the start velocities the elements derive from the others (`Element::start_speed`,
+    /// a row on one independent velocity); one line each for the event log.
+    fn start_speeds(&self, y: &mut [f64]) -> Vec<String> {
+        let n_u = self.n_u;
+        let mut lines = Vec::new();
+        for el in &self.elements {
+            let Some((row, v)) = el.start_speed(&y[..n_u]) else {
+                continue;
+            };
+            if let ([k], [c]) = (row.idx.as_slice(), row.val.as_slice()) {
+                y[*k] = v / c;
+                lines.push(format!("{}: start speed set to {v:.6e}", el.name()));
+            }
+        }
+        lines
     }
 
     /// Trims every element that asks for it; one line per trimmed element for the event log.

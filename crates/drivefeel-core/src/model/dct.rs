@@ -255,7 +255,7 @@ fn controller_selection(
     ];
     driven.extend(labels.iter().map(|g| format!("tcu_F_{g}")));
     for name in &driven {
-        b.signals.push(driven_signal(&b.file, name, l));
+        b.driven(name, l);
     }
     // input shaft speed over final-drive input speed: mesh x (-pinion), signed
     let ratio = |g: &GearData| g.mesh() * -lay.pinion[g.output - 1].0;
@@ -304,7 +304,7 @@ fn controller_selection(
         &[],
         &extra,
     );
-    add_engine_key(b, "torque_factor", text(l, "tcu_torque_factor"));
+    b.engine_key("torque_factor", text(l, "tcu_torque_factor"));
     for (f, to) in [
         ("engine", "engine.flange"),
         ("shaft_1", "gearset_in1.flange_a"),
@@ -318,7 +318,7 @@ fn controller_selection(
 }
 
 /// The first gear of the driver's gear demand (`[driver] gear`), if there is one.
-fn driver_gear_start(b: &Builder) -> Option<f64> {
+pub(super) fn driver_gear_start(b: &Builder) -> Option<f64> {
     let g = b
         .signals
         .iter()
@@ -358,17 +358,6 @@ fn start_gears(
     Ok((Some(g), pre))
 }
 
-fn driven_signal(file: &str, name: &str, l: usize) -> super::vehicle::GenItem {
-    super::vehicle::GenItem {
-        file: file.to_string(),
-        line: l,
-        entries: vec![
-            ("name".into(), l, text(l, name)),
-            ("type".into(), l, text(l, "Driven")),
-        ],
-    }
-}
-
 /// The `temperature` of the first clutch (the oil's), for the controller's onset tables.
 fn oil_temperature(b: &Builder) -> Option<(String, usize, V)> {
     b.elements
@@ -376,19 +365,6 @@ fn oil_temperature(b: &Builder) -> Option<(String, usize, V)> {
         .find(|g| matches!(&g.entries[0].2.v, V::Str(n) if n == "engagement_K1"))
         .and_then(|g| g.entries.iter().find(|(k, _, _)| k == "temperature"))
         .map(|(k, l, v)| (k.clone(), *l, v.v.clone()))
-}
-
-/// Give the generated engine element a key (unless the user gave it).
-fn add_engine_key(b: &mut Builder, key: &str, v: SVal) {
-    let engine = b
-        .elements
-        .iter_mut()
-        .find(|g| matches!(&g.entries[0].2.v, V::Str(n) if n == "engine"));
-    if let Some(e) = engine {
-        if !e.entries.iter().any(|(k, _, _)| k == key) {
-            e.entries.push((key.to_string(), v.line, v));
-        }
-    }
 }
 
 /// `DualClutch`: `K1 = { <WetClutch keys>, p_max }` and `K2 = {...}`, two concentric wet

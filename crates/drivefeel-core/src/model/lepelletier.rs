@@ -45,6 +45,7 @@
 //! eta`) dependent. With the `Fixed` selection the gear does not change during a run, so the rows
 //! are those of the engaged gear throughout.
 
+use super::lepelletier_tcu::{self, Car};
 use super::vehicle::{line_of, num, text, Builder, Slot};
 use crate::elements::planetary::{ravigneaux_teeth, simple_teeth};
 use crate::error::Result;
@@ -87,8 +88,9 @@ const PG1_TEETH: [f64; 2] = [37.0, 71.0];
 const RV_TEETH: [f64; 3] = [31.0, 38.0, 85.0];
 
 /// Member inertias (kg m^2), keys and defaults (assumptions, docs/vehicle-templates.md).
+pub(super) const J_INPUT: f64 = 0.010;
 const INERTIAS: [(&str, f64); 7] = [
-    ("J_input", 0.010),
+    ("J_input", J_INPUT),
     ("J_carrier1", 0.015),
     ("J_sun1", 0.005),
     ("J_sun2", 0.008),
@@ -99,13 +101,17 @@ const INERTIAS: [(&str, f64); 7] = [
 
 /// Each pack's default `[n_surfaces, r_inner (m), r_outer (m), piston_area (m^2),
 /// spring_preload (N), p_max (Pa)]` (assumptions sized in docs/vehicle-templates.md).
-const PACKS: [[f64; 6]; 5] = [
+pub(super) const PACKS: [[f64; 6]; 5] = [
     [10.0, 0.075, 0.095, 0.0100, 500.0, 1.2e6],
     [8.0, 0.085, 0.105, 0.0110, 550.0, 1.2e6],
     [6.0, 0.085, 0.105, 0.0080, 400.0, 1.2e6],
     [12.0, 0.100, 0.125, 0.0160, 800.0, 1.2e6],
     [8.0, 0.075, 0.095, 0.0100, 500.0, 1.2e6],
 ];
+/// The packs' default friction coefficient over the slip speed (rad/s): 0.11 at rest to the
+/// sliding value 0.13 from 20 rad/s on (held: a table extrapolates linearly).
+const MU_POS: [[f64; 2]; 3] = [[0.0, 0.11], [20.0, MU_SLIDING], [400.0, MU_SLIDING]];
+pub(super) const MU_SLIDING: f64 = 0.13;
 const PACK_KEYS: [&str; 5] = [
     "n_surfaces",
     "r_inner",
@@ -115,9 +121,9 @@ const PACK_KEYS: [&str; 5] = [
 ];
 
 /// One gear of the engagement table with its kinematics.
-struct Gear {
-    label: &'static str,
-    elements: [usize; 2],
+pub(super) struct Gear {
+    pub(super) label: &'static str,
+    pub(super) elements: [usize; 2],
     /// Every member's speed per unit output speed (`n / n_r`).
     speeds: [f64; 6],
 }
@@ -126,38 +132,46 @@ struct Gear {
 type LossRows = (Vec<(String, Vec<f64>)>, usize);
 
 /// The parsed slot.
-struct Train {
-    pg1: ([f64; 2], usize),
-    rv: ([f64; 3], usize),
-    gears: Vec<Gear>,
+pub(super) struct Train {
+    pub(super) pg1: ([f64; 2], usize),
+    pub(super) rv: ([f64; 3], usize),
+    pub(super) gears: Vec<Gear>,
     /// Each element's `p_max` (Pa) and its sub-table, if given.
-    p_max: [f64; 5],
+    pub(super) p_max: [f64; 5],
     /// Member inertias with their lines, in the order of [`INERTIAS`].
     j: [(f64, usize); 7],
     losses: Option<LossRows>,
 }
 
-/// Expand `[gearset] type = "Lepelletier6"` and its `[gear_selection]` (`Fixed`). `f_out`: the
-/// output shaft's speed per unit wheel speed. Returns the input's (the engine's, with the
-/// engagement closed) per unit wheel speed; none in neutral.
+/// Expand `[gearset] type = "Lepelletier6"` and its `[gear_selection]` (`Fixed`, or the
+/// `ATController`: lepelletier_tcu.rs). `car.f_out`: the output shaft's speed per unit wheel
+/// speed. Returns the input's (the engine's, with the engagement closed) per unit wheel speed
+/// at the start; none in neutral.
 pub(super) fn expand(
     gs: &Slot,
     sel: Option<&Slot>,
     b: &mut Builder,
-    f_out: f64,
+    car: &Car,
 ) -> Result<Option<f64>> {
     let train = parse(&gs.item)?;
     let sel = sel.ok_or_else(|| {
         gs.item.err(
             Some("type"),
-            "a Lepelletier6 needs a [gear_selection] table: type = \"Fixed\", gear = 1..6 | \"R\" | 0 (neutral)",
+            "a Lepelletier6 needs a [gear_selection] table: type = \"Fixed\", gear = 1..6 | \"R\" | 0 (neutral), or type = \"ATController\"",
         )
     })?;
-    let engaged = fixed_selection(sel, &train, b)?;
+    let (engaged, gear_signal) = match sel.kind.as_str() {
+        "ATController" => (
+            lepelletier_tcu::selection(sel, &gs.item, &train, b, car)?,
+            Some(lepelletier_tcu::GEAR_SIGNAL),
+        ),
+        _ => (fixed_selection(sel, &train, b)?, None),
+    };
+    let _ = gear_signal; // the lumped losses' gear signal (per-gear losses through shifts)
     build(&gs.item, &train, engaged, b)?;
     packs(&gs.item, b)?;
     gs.item.finish(&["type"])?;
-    Ok(start_speeds(&train, engaged, b, f_out))
+    Ok(start_speeds(&train, engaged, b, car.f_out))
 }
 
 fn parse(it: &Item) -> Result<Train> {
@@ -484,7 +498,7 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
         return Err(it.err(
             Some("type"),
             format!(
-                "a Lepelletier6 takes [gear_selection] type = \"Fixed\" (its transmission controller is not built yet), not '{}'",
+                "a Lepelletier6 takes [gear_selection] type = \"Fixed\" or \"ATController\", not '{}'",
                 sel.kind
             ),
         ));
@@ -628,7 +642,7 @@ fn packs(it: &Item, b: &mut Builder) -> Result<()> {
         let mu = SVal {
             line: l,
             v: V::Arr(
-                [[0.0, 0.11], [20.0, 0.13]]
+                MU_POS
                     .iter()
                     .map(|r| SVal {
                         line: l,

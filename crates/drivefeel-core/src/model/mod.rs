@@ -6,6 +6,7 @@
 mod compile;
 mod dct;
 mod lepelletier;
+mod lepelletier_tcu;
 mod outputs;
 pub mod params;
 mod speeds;

@@ -158,9 +158,11 @@ fn apply_to(doc: &mut Vec<Entry>, file: &str, ov: &Override) -> Result<Applied> 
         _ => 2,
     };
     if segs.len() == 1 {
-        return match shape {
-            2 => Ok(set(doc, 1, segs[0], file, ov)),
-            _ => Err(err("names a table: name a key in it".into())),
+        return match (shape, &ov.value.v) {
+            (2, _) | (0, V::Table(_)) => Ok(set(doc, 1, segs[0], file, ov)),
+            _ => Err(err(
+                "names a table: name a key in it, or give a whole table".into(),
+            )),
         };
     }
     let top = &mut doc[i];
@@ -281,6 +283,9 @@ pub fn apply(
             "not a dotted path (an empty segment)".into(),
         ));
     }
+    let mut all = experiment_set(&mut main, file)?;
+    all.extend(overrides.iter().cloned());
+    let overrides = all.as_slice();
     let mut applied = Vec::new();
     let mut pending = Vec::new();
     for ov in overrides {
@@ -319,6 +324,39 @@ pub fn apply(
         .collect::<Result<Vec<_>>>()
         .map_err(|e| suggest(e, &docs))?;
     Ok((docs, applied, read))
+}
+
+/// `[experiment] set = { "PATH" = VALUE, ... }`: an experiment's own overrides of its vehicle
+/// (or of itself), applied before those of the command line or the caller, which win. The key
+/// is taken out of the experiment table; each override's origin is the file and line.
+fn experiment_set(main: &mut [Entry], file: &str) -> Result<Vec<Override>> {
+    let Some((_, _, ex)) = main.iter_mut().find(|(k, _, _)| k == "experiment") else {
+        return Ok(Vec::new());
+    };
+    let V::Table(t) = &mut ex.v else {
+        return Ok(Vec::new());
+    };
+    let Some(i) = t.iter().position(|(k, _, _)| k == "set") else {
+        return Ok(Vec::new());
+    };
+    let (_, line, v) = t.remove(i);
+    let V::Table(entries) = v.v else {
+        return Err(Error::model(
+            "expected a table of parameter paths and values, e.g. set = { \"engagement.model\" = \"dynamic\" }",
+        )
+        .with_file(file)
+        .with_line(line)
+        .with_element("experiment")
+        .with_key("set"));
+    };
+    Ok(entries
+        .into_iter()
+        .map(|(path, l, value)| Override {
+            path,
+            value,
+            origin: format!("{file}:{l}, [experiment] set"),
+        })
+        .collect())
 }
 
 /// An unknown path's error with the nearest path the model has.

@@ -31,6 +31,7 @@
 //! "DualClutchGearset"` and its `[gear_selection]`) is expanded in dct.rs, the six-speed
 //! automatic (`[gearset] type = "Lepelletier6"`) in lepelletier.rs.
 
+use super::lepelletier_tcu::{Car, LOCKUP_SIGNAL};
 use super::{dct, lepelletier};
 use crate::error::{Error, Result};
 use crate::spec::section;
@@ -78,7 +79,11 @@ const SLOTS: &[(&str, &[&str], bool)] = &[
         &["FixedGear", "DualClutchGearset", "Lepelletier6"],
         true,
     ),
-    ("gear_selection", &["Fixed", "DCTController"], false),
+    (
+        "gear_selection",
+        &["Fixed", "DCTController", "ATController"],
+        false,
+    ),
     ("driveline", &["Driveline"], true),
     ("chassis", &["Chassis"], true),
     ("brakes", &["WheelBrakes"], true),
@@ -166,6 +171,31 @@ impl Builder {
                 ("k".into(), l, num(l, k)),
             ],
         });
+    }
+
+    /// A signal `name` that a controller element writes (`type = "Driven"`).
+    pub(super) fn driven(&mut self, name: &str, l: usize) {
+        self.signals.push(GenItem {
+            file: self.file.clone(),
+            line: l,
+            entries: vec![
+                ("name".into(), l, text(l, name)),
+                ("type".into(), l, text(l, "Driven")),
+            ],
+        });
+    }
+
+    /// Give the generated engine element a key (unless the user gave it).
+    pub(super) fn engine_key(&mut self, key: &str, v: SVal) {
+        let engine = self
+            .elements
+            .iter_mut()
+            .find(|g| matches!(&g.entries[0].2.v, V::Str(n) if n == "engine"));
+        if let Some(e) = engine {
+            if !e.entries.iter().any(|(k, _, _)| k == key) {
+                e.entries.push((key.to_string(), v.line, v));
+            }
+        }
     }
 
     pub(super) fn inertia(&mut self, name: &str, j: (f64, usize)) {
@@ -459,15 +489,22 @@ fn expand_vehicle(
         "front_wheel_drive" => driveline_axle(dl, b, Axle::Front, false, Reaction::Transverse)?,
         _ => four_wheel_drive(dl, b)?,
     };
-    transmission((eng, gs, get("gear_selection")), ch, b, f_in)?;
+    transmission((engine, eng, gs, get("gear_selection")), ch, b, f_in)?;
     brakes(br, b)?;
     if let Some((v, line)) = start {
         start_speeds(&ch.item, b, v, line)?;
     }
-    let controller = get("gear_selection").is_some_and(|s| s.kind == "DCTController");
+    let selection = get("gear_selection").map(|s| s.kind.as_str());
     let mut outputs = default_outputs(&eng.kind);
-    if controller {
-        outputs.extend(CONTROLLER_OUTPUTS.iter().map(|s| s.to_string()));
+    match selection {
+        Some("DCTController") => outputs.extend(CONTROLLER_OUTPUTS.iter().map(|s| s.to_string())),
+        Some("ATController") => {
+            outputs.extend(AT_OUTPUTS.iter().map(|s| s.to_string()));
+            if eng.item.has("lockup") {
+                outputs.push("engagement_lockup.tau".into());
+            }
+        }
+        _ => {}
     }
     if automatic {
         // the shift elements' torques (docs/vehicle-templates.md)
@@ -485,7 +522,7 @@ fn expand_vehicle(
 /// `f_in`: the gearset output's speed per unit wheel speed; the engine's follows from the gear
 /// (none in neutral: the engine keeps its own start).
 fn transmission(
-    (eng, gs, sel): (&Slot, &Slot, Option<&Slot>),
+    (engine, eng, gs, sel): (&Slot, &Slot, &Slot, Option<&Slot>),
     ch: &Slot,
     b: &mut Builder,
     f_in: f64,
@@ -496,8 +533,16 @@ fn transmission(
             dct::expand((eng, gs, sel), b, (f_in, r_wheel))?
         }
         "Lepelletier6" => {
-            let f = lepelletier::expand(gs, sel, b, f_in)?;
-            engagement(eng, b)?;
+            let car = Car {
+                engine,
+                engagement: eng,
+                f_out: f_in,
+                r_wheel: wheel_radius(&ch.item)?,
+            };
+            let f = lepelletier::expand(gs, sel, b, &car)?;
+            // the transmission controller applies the lock-up clutch, else the driver's demand
+            let controlled = sel.is_some_and(|s| s.kind == "ATController");
+            engagement(eng, b, controlled.then_some(LOCKUP_SIGNAL))?;
             f
         }
         _ => {
@@ -507,7 +552,7 @@ fn transmission(
                 sel.item.finish(&["type"])?;
             }
             let f = fixed_gear(gs, b, f_in)?;
-            engagement(eng, b)?;
+            engagement(eng, b, None)?;
             Some(f)
         }
     };
@@ -526,6 +571,22 @@ const CONTROLLER_OUTPUTS: [&str; 6] = [
     "gear_selection.demand_K1",
     "gear_selection.demand_K2",
     "gear_selection.torque_factor",
+];
+
+/// The automatic's controller's default outputs (docs/automatic.md).
+const AT_OUTPUTS: [&str; 12] = [
+    "gear_selection.gear",
+    "gear_selection.target",
+    "gear_selection.phase",
+    "gear_selection.lockup",
+    "gear_selection.kickdown",
+    "gear_selection.torque_factor",
+    "gear_selection.demand_A",
+    "gear_selection.demand_B",
+    "gear_selection.demand_C",
+    "gear_selection.demand_D",
+    "gear_selection.demand_E",
+    "gear_selection.demand_lockup",
 ];
 
 fn default_outputs(kind: &str) -> Vec<String> {
@@ -629,8 +690,10 @@ fn slot<'a>(
     Ok(Some(Slot { item, kind, line }))
 }
 
-/// The engagement device between the crank and the gearset input.
-fn engagement(s: &Slot, b: &mut Builder) -> Result<()> {
+/// The engagement device between the crank and the gearset input; `lockup_signal`: the
+/// converter's lock-up pressure from this signal (a transmission controller's), else from the
+/// driver's clutch demand.
+fn engagement(s: &Slot, b: &mut Builder, lockup_signal: Option<&str>) -> Result<()> {
     let l = s.line;
     match s.kind.as_str() {
         "Clutch" => {
@@ -665,7 +728,7 @@ fn engagement(s: &Slot, b: &mut Builder) -> Result<()> {
                 &[],
             );
             if let Some(lu) = s.item.sub("lockup")? {
-                lockup(&lu, b)?;
+                lockup(&lu, b, lockup_signal)?;
             }
             let dynamic = s.item.opt_str("model")?.as_deref() == Some("dynamic");
             b.connect(l, &["engine.flange", "engagement.impeller"]);
@@ -693,18 +756,26 @@ fn engagement(s: &Slot, b: &mut Builder) -> Result<()> {
 }
 
 /// A converter's lock-up clutch `lockup = { p_max = ..., <LockupClutch keys> }` between the
-/// crank and the gearbox input, applied by the driver's clutch demand (the lock-up command of
-/// an automatic): pressure = `p_max` x demand (signal `engagement_lockup_pressure`).
-fn lockup(lu: &Item, b: &mut Builder) -> Result<()> {
+/// crank and the gearbox input, applied by `signal` (Pa: a transmission controller's) or else
+/// by the driver's clutch demand: pressure = `p_max` x demand (signal
+/// `engagement_lockup_pressure`).
+fn lockup(lu: &Item, b: &mut Builder, signal: Option<&str>) -> Result<()> {
     let l = lu.line;
-    b.demand_pressure("engagement_lockup_pressure", lu.positive("p_max")?, l);
+    let p_max = lu.positive("p_max")?;
+    let pressure = match signal {
+        Some(sig) => sig.to_string(),
+        None => {
+            b.demand_pressure("engagement_lockup_pressure", p_max, l);
+            "engagement_lockup_pressure".to_string()
+        }
+    };
     b.element(
         "engagement_lockup",
         "LockupClutch",
         l,
         lu.entries(),
         &["p_max"],
-        &[("pressure", text(l, "engagement_lockup_pressure"))],
+        &[("pressure", text(l, &pressure))],
     );
     b.connect(l, &["engine.flange", "engagement_lockup.flange_a"]);
     b.connect(l, &["engagement_lockup.flange_b", "gearset_in.flange_a"]);

@@ -11,7 +11,8 @@
 //! the converter's impeller) `w_e`, `turbine` (the gearset input) `w_t`, `output` (the gearset
 //! output) `w_o`; vehicle speed estimate `v = w_o r_w / i_fd`. Signals read: `pedal`, optional
 //! `gear_demand` (manual mode), optional `brake` (opens the lock-up). Driven signals written:
-//! `tcu_p_A` ... `tcu_p_E` (Pa), `tcu_p_lockup` (Pa), `tcu_torque_factor` (1).
+//! `tcu_p_A` ... `tcu_p_E` (Pa), `tcu_p_lockup` (Pa), `tcu_torque_factor` (1), and with
+//! `gear_signal` the current gear's number (R = -1; it changes only at events).
 //!
 //! Train (train.rs). Members `w = (in, c1, s1, s2, c2, r)` relative to the case; rows
 //! `z_r1 w_in - (z_s1 + z_r1) w_c1 = 0` (PG1, sun held), `z_S2 w_s2 - (z_S2 + z_R) w_c2 + z_R
@@ -75,7 +76,7 @@ mod train;
 use super::{Ctx, Element};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{driven_slot, Input, Signals};
+use crate::signals::{driven_named, driven_slot, Input, Signals};
 use crate::spec::Item;
 use parse::{common, Calibration, ElemMap, Gear};
 
@@ -146,6 +147,8 @@ pub struct AtController {
     maps: [ElemMap; 5],
     lockup: ElemMap,
     slot_torque: usize,
+    /// `gear_signal` (optional): written with the current gear's number (R = -1).
+    slot_gear: Option<usize>,
     driven: Vec<usize>,
     pedal: Input,
     brake: Option<Input>,
@@ -173,7 +176,8 @@ crate::quantities! {
     }
 }
 
-const DRIVEN_UNITS: [&str; 7] = ["Pa", "Pa", "Pa", "Pa", "Pa", "Pa", "1"];
+/// The driven signals' units: A ... E, lock-up, torque factor, and the optional gear.
+const DRIVEN_UNITS: [&str; 8] = ["Pa", "Pa", "Pa", "Pa", "Pa", "Pa", "1", ""];
 
 /// Sensor values at an instant.
 #[derive(Debug, Clone, Copy)]
@@ -210,8 +214,14 @@ pub fn parse(
     let maps = parse::element_maps(item, sigs)?;
     let lockup = parse::lockup_map(item, sigs)?;
     let slot_torque = driven_slot(item, "torque_factor_signal", "tcu_torque_factor", sigs)?;
+    // the current gear's number for gear-dependent elements (the lumped losses)
+    let slot_gear = match item.opt_str("gear_signal")? {
+        Some(n) => Some(driven_named(item, "gear_signal", &n, sigs)?),
+        None => None,
+    };
     let mut driven: Vec<usize> = maps.iter().map(|m| m.slot).collect();
     driven.extend([lockup.slot, slot_torque]);
+    driven.extend(slot_gear);
     let pedal = parse::signal(item, "pedal", Some("pedal"), sigs)?.expect("a default");
     let brake = parse::signal(item, "brake", None, sigs)?;
     let gear_demand = parse::signal(item, "gear_demand", None, sigs)?;
@@ -240,6 +250,7 @@ pub fn parse(
         maps,
         lockup,
         slot_torque,
+        slot_gear,
         driven,
         pedal,
         brake,
@@ -760,7 +771,7 @@ impl Element for AtController {
         &self.driven
     }
     fn driven_units(&self) -> &[&'static str] {
-        &DRIVEN_UNITS
+        &DRIVEN_UNITS[..self.driven.len()]
     }
     fn control(&self, t: f64, u: &[f64], x: &[f64], sig: &mut [f64]) {
         let s = self.sense(t, u, x, sig);
@@ -770,6 +781,9 @@ impl Element for AtController {
         }
         sig[self.lockup.slot] = cmd.p_lu;
         sig[self.slot_torque] = cmd.k_tq;
+        if let Some(k) = self.slot_gear {
+            sig[k] = self.gear_number(self.st.gear);
+        }
     }
     fn n_roots(&self) -> usize {
         N_ROOTS
