@@ -750,7 +750,9 @@ enum Axle {
     Rear,
 }
 
-/// Where a final drive's reactions go.
+/// Where a final drive's reactions go. With the axle's `diff_mount` (Body and Powertrain only:
+/// [`crown_axis`]) the crown axis is the housing's own body on its mount instead of the body's
+/// pitch axis; the pinion axis stays where it is.
 #[derive(Clone, Copy)]
 enum Reaction {
     /// Body-mounted bevel drive: pinion axis on the body's roll, crown axis on its pitch.
@@ -759,6 +761,57 @@ enum Reaction {
     Powertrain,
     /// Transverse spur final drive in the powertrain body (which sits on the pitch axis).
     Transverse,
+}
+
+/// The flange the crown wheel's reaction and the differential's speed reference go to: the
+/// body's pitch axis (rigid, without `diff_mount`), or the housing of an elastically mounted
+/// final drive, `diff_mount = { c = N m/rad, d = N m s/rad, J = kg m^2 }` (all three required;
+/// docs/vehicle-templates.md, "Elastically mounted differentials"). The housing `{p}_housing`
+/// (Inertia `J` about the axle axis) hangs on `{p}_mount` (SpringDamper `c`, `d`, flange_a on
+/// the body's pitch axis, flange_b on the housing): in the pitch flange's sense (the sense of
+/// the forward-rolling wheels), `psi = phi_housing - phi_pitch` (`{p}_mount.phi_rel`),
+///
+/// ```text
+/// tau_m = c psi + d psi'                     +tau_m on the body's pitch axis, -tau_m on the housing
+/// J w_h' = -T_crown - tau_m                  w_h = w_pitch + psi', T_crown: the bevel's torque on the crown
+/// (w_pinion - w_sa) = i (w_crown - w_h)      the bevel's kinematics, crown speed relative to the housing
+/// static: psi = -T_crown / c                 a drive torque winds the housing back (pinion nose up)
+/// ```
+///
+/// Modelled: the housing's rotation about the axle (pitch) axis, on which the crown's
+/// reaction, `i` times the pinion's, acts. Not modelled (assumption): its roll about the pinion
+/// axis, so the pinion's reaction stays on `w_sa` (the body's roll axis, or the powertrain of
+/// the transaxle), and its translations. A transverse spur drive sits in the gear case on the
+/// powertrain mounts, so it takes no `diff_mount`.
+fn crown_axis(it: &Item, b: &mut Builder, p: &str, reaction: Reaction) -> Result<String> {
+    let Some(m) = it.sub("diff_mount")? else {
+        return Ok("chassis.pitch".into());
+    };
+    if let Reaction::Transverse = reaction {
+        let msg = "front_wheel_drive takes no diff_mount: its spur final drive sits in the gear \
+                   case, on the powertrain mounts ([mounts])";
+        return Err(it.err(Some("diff_mount"), msg));
+    }
+    let c = m.positive("c")?;
+    let d = m.req_f64("d")?;
+    if d < 0.0 {
+        return Err(m.err(Some("d"), format!("must be >= 0, found {d}")));
+    }
+    let j = (m.positive("J")?, line_of(&m, "J"));
+    m.finish(&[])?;
+    let (housing, mount, l) = (format!("{p}_housing"), format!("{p}_mount"), m.line);
+    b.inertia(&housing, j);
+    let law = [
+        ("c", num(line_of(&m, "c"), c)),
+        ("d", num(line_of(&m, "d"), d)),
+    ];
+    b.element(&mount, "SpringDamper", l, &[], &[], &law);
+    b.connect(l, &["chassis.pitch", &format!("{mount}.flange_a")]);
+    b.connect(
+        l,
+        &[&format!("{mount}.flange_b"), &format!("{housing}.flange_a")],
+    );
+    Ok(format!("{housing}.flange_b"))
 }
 
 /// One axle: optional propshaft, final drive, open differential, half-shafts to the wheels.
@@ -826,6 +879,7 @@ fn axle_from(
     }
     let rl = line_of(it, "final_drive");
     let fd = format!("{p}_fd");
+    let crown = crown_axis(it, b, p, reaction)?;
     match reaction {
         Reaction::Transverse => {
             b.element(&fd, "IdealGear", rl, &[], &[], &[("ratio", num(rl, ratio))]);
@@ -838,7 +892,7 @@ fn axle_from(
                 _ => "mounts.block",
             };
             b.connect(l, &[&format!("{fd}.support_a"), pinion_axis]);
-            b.connect(l, &[&format!("{fd}.support_b"), "chassis.pitch"]);
+            b.connect(l, &[&format!("{fd}.support_b"), &crown]);
         }
     }
     b.connect(l, &[&from, &format!("{fd}.flange_a")]);
@@ -877,7 +931,7 @@ fn axle_from(
         b.connect(l, &[&format!("{h}.flange_b"), wheel]);
     }
     // the differential's speed outputs are relative to the crown axis' housing
-    b.connect(l, &[&format!("{diff}.support"), "chassis.pitch"]);
+    b.connect(l, &[&format!("{diff}.support"), &crown]);
     b.speeds.push((carrier, 1.0));
     for side in ["left", "right"] {
         b.speeds.push((format!("{p}_side_{side}"), 1.0));
