@@ -904,7 +904,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     stale += list(result_files.FILES.values())
     config = model.metrics_config
     if config is not None:
-        values = result.metrics()
+        values = _metrics(result, "run", args.model)
+        if values is None:
+            return EXIT_MODEL
         writers["metrics.json"] = lambda p: _write_json(p, values)
         if not args.no_plot:
             writers[f"plot.{args.format}"] = lambda p: experiment.launch_figure(
@@ -1000,7 +1002,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for w in result.warnings:
             print(f"drivefeel compare: warning: {label}: {w}", file=sys.stderr)
         runs.append((label, result))
-        values[label] = result.metrics()
+        run_values = _metrics(result, "compare", path)
+        if run_values is None:
+            return EXIT_MODEL
+        values[label] = run_values
     table = experiment.metrics_table(list(values.items()))
     rows = experiment.comparison(values)
     fmt = args.format
@@ -1026,6 +1031,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(experiment.comparison_markdown(rows), end="")
     print(f"wrote {', '.join(str(args.output / n) for n in writers)}")
     return EXIT_OK
+
+
+def _metrics(result: drivefeel.Result, command: str, path: str) -> dict[str, Any] | None:
+    """The experiment's metrics, or None after printing why they cannot be computed (outputs
+    that leave out a column the metrics need)."""
+    try:
+        return result.metrics()
+    except KeyError as e:
+        print(f"drivefeel {command}: error: {path}: {e.args[0]}", file=sys.stderr)
+        return None
 
 
 def _compare_measured(args: argparse.Namespace) -> int:

@@ -500,6 +500,12 @@ fn expand_vehicle(
         Some("DCTController") => outputs.extend(CONTROLLER_OUTPUTS.iter().map(|s| s.to_string())),
         Some("ATController") => {
             outputs.extend(AT_OUTPUTS.iter().map(|s| s.to_string()));
+            // the shift elements' slips, for the shift metrics' element energy
+            outputs.extend(
+                lepelletier::ELEMENTS
+                    .iter()
+                    .map(|x| format!("gearset_{x}.w_rel")),
+            );
             if eng.item.has("lockup") {
                 outputs.push("engagement_lockup.tau".into());
             }
