@@ -32,11 +32,21 @@
 //! as a constraint row of the hybrid system (its multiplier is `tau_a`) instead of being
 //! eliminated, and `hybrid/dynamics.rs` solves the loop `tau_loss = alpha tau_a + beta` exactly. An
 //! ideal table (`[[0, 1, 1, 0, 0]]`) has no loop and is eliminated like `IdealGear`.
+//!
+//! Losses that follow the current gear (an automatic's lumped losses during shifts): a
+//! `LossyGear` with `lossMap` rows `[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2]` (gear a
+//! number >= 1 or "R", read as -1) and `gear = "<signal>"` holds one table per gear and uses
+//! the one of the signal's value, chosen in `start_event`: at every event, so never between
+//! two (the right-hand side stays smooth), and at a run's first event from the signal at its
+//! start (a system reused for the next run starts from its own signal, not from the table the
+//! last run ended in). A value with no rows (0, neutral; a value between gears) uses the
+//! ideal table. The ratio does not depend on the gear: the kinematics never change at events.
 
 use crate::elements::switching::{EventStart, Mode, Multipliers, SwitchCtx, Switching};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::spec::Item;
+use crate::signals::Signals;
+use crate::spec::{Item, SVal, V};
 use crate::table::Table1D;
 
 #[derive(Clone)]
@@ -59,6 +69,35 @@ pub struct LossyGear {
     pub v_hyst: f64,
     pub tau_hyst: f64,
     phi_start: f64,
+    /// With `lossMap` and a gear signal: the tables per gear, `cols` the one in use.
+    by_gear: Option<GearTables>,
+}
+
+/// A gear number (reverse is -1) and its loss table.
+type GearTable = (f64, [Table1D; 4]);
+
+/// The loss tables of a `LossyGear` per gear and the signal that chooses among them.
+#[derive(Clone)]
+struct GearTables {
+    /// The signal that gives the gear number.
+    signal: usize,
+    tables: Vec<GearTable>,
+    /// The index in `tables` of the table in use; None: the ideal table.
+    current: Option<usize>,
+}
+
+impl GearTables {
+    /// The table of the gear the signals `sig` give, if it is not the one in use (always at the
+    /// first event of a run, `initial`).
+    fn select(&mut self, sig: &[f64], initial: bool) -> Option<[Table1D; 4]> {
+        let g = sig[self.signal];
+        let k = self.tables.iter().position(|(n, _)| *n == g);
+        if !initial && k == self.current {
+            return None;
+        }
+        self.current = k;
+        Some(k.map_or_else(ideal_table, |k| self.tables[k].1.clone()))
+    }
 }
 
 /// Loss coefficients at one speed.
@@ -139,6 +178,11 @@ pub fn loss_table(item: &Item, key: &str, rows: Option<Vec<Vec<f64>>>) -> Result
     Ok([col(1)?, col(2)?, col(3)?, col(4)?])
 }
 
+/// The ideal table `[[0, 1, 1, 0, 0]]`: no loss.
+fn ideal_table() -> [Table1D; 4] {
+    [1.0, 1.0, 0.0, 0.0].map(Table1D::constant)
+}
+
 fn is_ideal(cols: &[Table1D; 4]) -> bool {
     let probe = |t: &Table1D, v: f64| t.breakpoints().len() == 1 && t.eval(0.0) == v;
     probe(&cols[0], 1.0) && probe(&cols[1], 1.0) && probe(&cols[2], 0.0) && probe(&cols[3], 0.0)
@@ -154,6 +198,12 @@ fn gearbox_choice(item: &Item) -> Result<(f64, Option<Vec<Vec<f64>>>)> {
         return Err(item.err(
             Some("ratios"),
             "must be a non-empty array of non-zero ratios",
+        ));
+    }
+    if let Some((_, _, SVal { v: V::Str(_), .. })) = item.raw("gear") {
+        return Err(item.err(
+            Some("gear"),
+            "a Gearbox's gear is a number, fixed for a run (its ratio sets the kinematics); for losses that follow a gear signal use a LossyGear with lossMap and gear = \"<signal>\"",
         ));
     }
     let gear = item.req_f64("gear")?;
@@ -182,31 +232,189 @@ fn gearbox_choice(item: &Item) -> Result<(f64, Option<Vec<Vec<f64>>>)> {
     Ok((ratios[gear as usize - 1], Some(rows)))
 }
 
+/// A `LossyGear`'s tables: `lossTable` (one, `None` for the per-gear part) or `lossMap` with
+/// `gear = "<signal>"` (one per gear; the ideal table until the first event chooses).
+fn lossy_tables(item: &Item, sigs: &Signals) -> Result<([Table1D; 4], Option<GearTables>)> {
+    let table = item.opt_rows("lossTable", 5)?;
+    let Some(tables) = gear_map(item)? else {
+        if item.has("gear") {
+            return Err(item.err(
+                Some("gear"),
+                "selects the rows of lossMap: give lossMap = [[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2], ...] with it (or lossTable without gear)",
+            ));
+        }
+        return Ok((loss_table(item, "lossTable", table)?, None));
+    };
+    if table.is_some() {
+        return Err(item.err(
+            Some("lossMap"),
+            "give either lossTable (one table) or lossMap with gear (a table per gear), not both",
+        ));
+    }
+    let signal = gear_signal(item, sigs)?;
+    let by_gear = GearTables {
+        signal,
+        tables,
+        current: None,
+    };
+    Ok((ideal_table(), Some(by_gear)))
+}
+
+/// `gear = "<signal>"`: the index of the signal that gives the gear number.
+fn gear_signal(item: &Item, sigs: &Signals) -> Result<usize> {
+    match item.raw("gear") {
+        None => Err(item.missing(
+            "gear",
+            "key 'gear' with lossMap (the name of the signal that gives the gear number)",
+        )),
+        Some((_, _, SVal { v: V::Str(s), .. })) => sigs
+            .index(s)
+            .ok_or_else(|| item.err(Some("gear"), format!("refers to undefined signal '{s}'"))),
+        Some((_, _, v)) => Err(item.err(
+            Some("gear"),
+            format!(
+                "expected the name of the signal that gives the gear number, found {} (for a fixed gear give its rows as lossTable, or use a Gearbox)",
+                shown(v)
+            ),
+        )),
+    }
+}
+
+/// `lossMap = [[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2], ...]` of a `LossyGear`: each
+/// gear's rows (in the order given) as a validated table; an error names the row's line.
+fn gear_map(item: &Item) -> Result<Option<Vec<GearTable>>> {
+    let Some((_, line, v)) = item.raw("lossMap") else {
+        return Ok(None);
+    };
+    let at = |l: usize, m: String| {
+        let mut e = item.err(Some("lossMap"), m);
+        e.line = Some(l);
+        e
+    };
+    let rows = match &v.v {
+        V::Arr(rows) if !rows.is_empty() => rows,
+        _ => {
+            return Err(at(
+                *line,
+                format!("expected rows {MAP_ROW}, found {}", shown(v)),
+            ))
+        }
+    };
+    // (gear, line of its first row, its rows)
+    let mut gears: Vec<(f64, usize, Vec<Vec<f64>>)> = Vec::new();
+    for (k, r) in rows.iter().enumerate() {
+        let (g, nums) = map_row(r).map_err(|m| at(r.line, format!("row {}: {m}", k + 1)))?;
+        match gears.iter_mut().find(|x| x.0 == g) {
+            Some(x) => x.2.push(nums),
+            None => gears.push((g, r.line, vec![nums])),
+        }
+    }
+    let table = |(g, l, rows): (f64, usize, Vec<Vec<f64>>)| {
+        let name = gear_name(g);
+        crate::table::validate_rows(&rows, 5).map_err(|m| at(l, format!("gear {name}: {m}")))?;
+        let cols = loss_table(item, "lossMap", Some(rows))
+            .map_err(|e| at(l, format!("gear {name}: {}", e.message)))?;
+        Ok((g, cols))
+    };
+    gears
+        .into_iter()
+        .map(table)
+        .collect::<Result<Vec<_>>>()
+        .map(Some)
+}
+
+const MAP_ROW: &str = "[gear, w, eta_mf1, eta_mf2, tau_bf1, tau_bf2]";
+
+/// One row of `lossMap`: its gear and its five numbers.
+fn map_row(r: &SVal) -> std::result::Result<(f64, Vec<f64>), String> {
+    let cells = match &r.v {
+        V::Arr(c) if c.len() == 6 => c,
+        V::Arr(c) => return Err(format!("has {} entries, expected 6: {MAP_ROW}", c.len())),
+        _ => return Err(format!("expected {MAP_ROW}, found {}", shown(r))),
+    };
+    let g = gear_number(&cells[0])?;
+    let nums: Option<Vec<f64>> = cells[1..]
+        .iter()
+        .map(|c| c.as_f64().filter(|x| x.is_finite()))
+        .collect();
+    let nums = nums
+        .ok_or_else(|| format!("the entries after the gear must be finite numbers: {MAP_ROW}"))?;
+    Ok((g, nums))
+}
+
+/// The first column of a `lossMap` row: a gear number >= 1, or "R" (-1).
+fn gear_number(c: &SVal) -> std::result::Result<f64, String> {
+    const WANT: &str = "a gear is a whole number 1, 2, ... or \"R\" for reverse";
+    match &c.v {
+        V::Str(s) if s == "R" => Ok(-1.0),
+        V::Int(n) if *n >= 1 => Ok(*n as f64),
+        V::Num(x) if x.fract() == 0.0 && *x >= 1.0 => Ok(*x),
+        V::Str(s) => Err(format!("unknown gear label '{s}' ({WANT})")),
+        V::Int(_) | V::Num(_) => Err(format!(
+            "the gear {} is not a gear number ({WANT}; a gear with no rows, e.g. 0 for neutral, has the ideal table)",
+            shown(c)
+        )),
+        _ => Err(format!(
+            "the gear (first column) must be a number or \"R\", found {} ({WANT})",
+            shown(c)
+        )),
+    }
+}
+
+/// A gear number as the docs write it (-1 is "R").
+fn gear_name(g: f64) -> String {
+    if g == -1.0 {
+        "R".into()
+    } else {
+        format!("{g}")
+    }
+}
+
+/// A value as an error message shows it.
+fn shown(v: &SVal) -> String {
+    match &v.v {
+        V::Str(s) => format!("'{s}'"),
+        V::Int(n) => n.to_string(),
+        V::Num(x) => x.to_string(),
+        _ => format!("a {}", v.type_name()),
+    }
+}
+
 /// Parse `LossyGear` or `Gearbox` (`kind` without its domain prefix: the registry holds the
-/// prefix to the rotational domain). An ideal one is eliminated (`Ok(Some(None))`).
-pub fn parse(kind: &str, item: &Item, net: &mut NetBuilder) -> Result<Option<Option<LossyGear>>> {
-    let (ratio, rows, key) = match kind {
+/// prefix to the rotational domain). An ideal one is eliminated (`Ok(Some(None))`); so is one
+/// whose tables per gear are all ideal.
+pub fn parse(
+    kind: &str,
+    item: &Item,
+    net: &mut NetBuilder,
+    sigs: &Signals,
+) -> Result<Option<Option<LossyGear>>> {
+    let (ratio, cols, by_gear) = match kind {
         "LossyGear" => {
             let ratio = item.req_f64("ratio")?;
             if ratio == 0.0 {
                 return Err(item.err(Some("ratio"), "must not be 0"));
             }
-            (ratio, item.opt_rows("lossTable", 5)?, "lossTable")
+            let (cols, by_gear) = lossy_tables(item, sigs)?;
+            (ratio, cols, by_gear)
         }
         "Gearbox" => {
             let (r, rows) = gearbox_choice(item)?;
-            (r, rows, "lossMap")
+            (r, loss_table(item, "lossMap", rows)?, None)
         }
         _ => return Ok(None),
     };
-    let cols = loss_table(item, key, rows)?;
     let phi_start = item.f64_or("phi_start", 0.0)?;
     item.finish(&["type", "name"])?;
     let d = Domain::Rotational;
     let a = net.flange(&item.name, "flange_a", d, FlangeKind::Normal);
     let b = net.flange(&item.name, "flange_b", d, FlangeKind::Normal);
     let s = net.flange(&item.name, "support", d, FlangeKind::Support);
-    if is_ideal(&cols) {
+    let ideal = match &by_gear {
+        Some(m) => m.tables.iter().all(|(_, c)| is_ideal(c)),
+        None => is_ideal(&cols),
+    };
+    if ideal {
         net.constrain(vec![(a, 1.0), (b, -ratio), (s, ratio - 1.0)]);
         return Ok(Some(None));
     }
@@ -223,6 +431,7 @@ pub fn parse(kind: &str, item: &Item, net: &mut NetBuilder) -> Result<Option<Opt
         v_hyst: 0.0,
         tau_hyst: 0.0,
         phi_start,
+        by_gear,
     })))
 }
 
@@ -358,7 +567,15 @@ impl Switching for LossyGear {
 
     /// A candidate for the lock when `w_a` is at 0 (within `1e-10 scale`): at the first event
     /// any `w_a` at 0; sliding, when it has reached 0 from its direction; stuck, always.
+    /// With tables per gear, first the table of the gear signal's value at the event.
     fn start_event(&mut self, ev: &EventStart) -> Result<bool> {
+        if let Some(cols) = self
+            .by_gear
+            .as_mut()
+            .and_then(|m| m.select(ev.sig, ev.initial))
+        {
+            self.cols = cols;
+        }
         let w = self.g.dot(ev.u);
         let vtol = 1e-10 * ev.scale;
         self.v_hyst = 1e-12 * ev.scale;

@@ -62,7 +62,7 @@ fn friction(d: &mut Decl) -> Result<Built> {
 }
 
 fn gear(d: &mut Decl) -> Result<Built> {
-    Ok(match lossy_gear::parse(d.base, d.item, d.net)? {
+    Ok(match lossy_gear::parse(d.base, d.item, d.net, d.sigs)? {
         None => Built::NotHere,
         Some(None) => Built::Eliminated,
         Some(Some(g)) => Built::Gear(g),
