@@ -523,8 +523,22 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
 }
 
 /// The member bodies, the two sets, the loss stage and their connections; every reaction goes
-/// to the gear case `mounts.block`.
+/// to the gear case `mounts.block`. The losses are the engaged gear's (the `Fixed` selection).
 fn build(it: &Item, train: &Train, engaged: Option<usize>, b: &mut Builder) -> Result<()> {
+    build_following(it, train, engaged, None, b)
+}
+
+/// [`build`], with the losses following the gear signal `gear_signal` when one is given (a
+/// transmission controller's `tcu_gear`, 1..6, -1 for R): `gearset_loss` then holds the whole
+/// `lossMap` with `gear = "<gear_signal>"` and uses the table of the signal's gear, chosen at
+/// each event (docs/gear-losses.md); `engaged` only starts the speeds. `None`: as [`build`].
+fn build_following(
+    it: &Item,
+    train: &Train,
+    engaged: Option<usize>,
+    gear_signal: Option<&str>,
+    b: &mut Builder,
+) -> Result<()> {
     let l = it.line;
     for (k, body) in BODIES.iter().enumerate() {
         b.inertia(body, train.j[k]);
@@ -565,35 +579,9 @@ fn build(it: &Item, train: &Train, engaged: Option<usize>, b: &mut Builder) -> R
     ] {
         b.connect(l, &[&format!("{set}.{member}"), to]);
     }
-    let rows = match (&train.losses, engaged) {
-        (Some((map, ml)), Some(g)) => {
-            let label = train.gears[g].label;
-            let rows: Vec<SVal> = map
-                .iter()
-                .filter(|(gl, _)| gl == label)
-                .map(|(_, r)| SVal {
-                    line: *ml,
-                    v: V::Arr(r.iter().map(|x| num(*ml, *x)).collect()),
-                })
-                .collect();
-            Some((rows, *ml))
-        }
-        _ => None,
-    };
-    match rows {
-        Some((rows, ml)) => {
-            let table = SVal {
-                line: ml,
-                v: V::Arr(rows),
-            };
-            b.element(
-                "gearset_loss",
-                "LossyGear",
-                ml,
-                &[],
-                &[],
-                &[("ratio", num(ml, 1.0)), ("lossTable", table)],
-            );
+    match loss_keys(train, engaged, gear_signal) {
+        Some((keys, ml)) => {
+            b.element("gearset_loss", "LossyGear", ml, &[], &[], &keys);
             b.connect(l, &["gearset_ring.flange_b", "gearset_loss.flange_a"]);
             b.connect(l, &["gearset_loss.flange_b", "gearset_out.flange_a"]);
             b.connect(l, &["gearset_loss.support", "mounts.block"]);
@@ -601,6 +589,49 @@ fn build(it: &Item, train: &Train, engaged: Option<usize>, b: &mut Builder) -> R
         None => b.connect(l, &["gearset_ring.flange_b", "gearset_out.flange_a"]),
     }
     Ok(())
+}
+
+/// The keys of `gearset_loss` (ratio 1) and its line: the engaged gear's rows as `lossTable`,
+/// or with `gear_signal` every row as `lossMap` (gear labels as written: numbers, "R") and
+/// `gear`. None without `lossMap`, and with neither a gear signal nor an engaged gear.
+fn loss_keys(
+    train: &Train,
+    engaged: Option<usize>,
+    gear_signal: Option<&str>,
+) -> Option<(Vec<(&'static str, SVal)>, usize)> {
+    let (map, ml) = train.losses.as_ref()?;
+    let ml = *ml;
+    let row = |label: Option<&str>, r: &[f64]| {
+        let gear = label.map(|g| match g.parse::<i64>() {
+            Ok(n) => SVal {
+                line: ml,
+                v: V::Int(n),
+            },
+            Err(_) => text(ml, g),
+        });
+        let cells = gear.into_iter().chain(r.iter().map(|x| num(ml, *x)));
+        SVal {
+            line: ml,
+            v: V::Arr(cells.collect()),
+        }
+    };
+    let table = |rows: Vec<SVal>| SVal {
+        line: ml,
+        v: V::Arr(rows),
+    };
+    let mut keys = vec![("ratio", num(ml, 1.0))];
+    if let Some(sig) = gear_signal {
+        let rows = map.iter().map(|(g, r)| row(Some(g), r)).collect();
+        keys.extend([("lossMap", table(rows)), ("gear", text(ml, sig))]);
+    } else {
+        let label = train.gears[engaged?].label;
+        let rows = map.iter().filter(|(g, _)| g == label);
+        keys.push((
+            "lossTable",
+            table(rows.map(|(_, r)| row(None, r)).collect()),
+        ));
+    }
+    Some((keys, ml))
 }
 
 /// The five shift elements `gearset_A` ... `gearset_E`: `WetClutch` packs with the element's
