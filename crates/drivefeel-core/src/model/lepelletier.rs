@@ -42,8 +42,9 @@
 //! `Gearbox`): the selected gear's rows are the `lossTable` of a `LossyGear` of ratio 1 between
 //! the ring and the output shaft (`gearset_loss`, support on the case): the gear's losses lumped
 //! on the output path, speed (`w`, the output's speed relative to the case) and torque (`1 -
-//! eta`) dependent. With the `Fixed` selection the gear does not change during a run, so the rows
-//! are those of the engaged gear throughout.
+//! eta`) dependent. With the `Fixed` selection the rows are those of the engaged gear
+//! throughout; with the `ATController` the loss stage holds every gear's rows and uses those of
+//! the controller's current gear (the signal `tcu_gear`, changed only at its events).
 
 use super::lepelletier_tcu::{self, Car};
 use super::vehicle::{line_of, num, text, Builder, Slot};
@@ -167,8 +168,7 @@ pub(super) fn expand(
         ),
         _ => (fixed_selection(sel, &train, b)?, None),
     };
-    let _ = gear_signal; // the lumped losses' gear signal (per-gear losses through shifts)
-    build(&gs.item, &train, engaged, b)?;
+    build(&gs.item, &train, engaged, gear_signal, b)?;
     packs(&gs.item, b)?;
     gs.item.finish(&["type"])?;
     Ok(start_speeds(&train, engaged, b, car.f_out))
@@ -537,16 +537,12 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
 }
 
 /// The member bodies, the two sets, the loss stage and their connections; every reaction goes
-/// to the gear case `mounts.block`. The losses are the engaged gear's (the `Fixed` selection).
-fn build(it: &Item, train: &Train, engaged: Option<usize>, b: &mut Builder) -> Result<()> {
-    build_following(it, train, engaged, None, b)
-}
-
-/// [`build`], with the losses following the gear signal `gear_signal` when one is given (a
-/// transmission controller's `tcu_gear`, 1..6, -1 for R): `gearset_loss` then holds the whole
-/// `lossMap` with `gear = "<gear_signal>"` and uses the table of the signal's gear, chosen at
-/// each event (docs/gear-losses.md); `engaged` only starts the speeds. `None`: as [`build`].
-fn build_following(
+/// to the gear case `mounts.block`. The losses are the engaged gear's (the `Fixed` selection),
+/// or with `gear_signal` (a transmission controller's `tcu_gear`, 1..6, -1 for R) they follow
+/// it: `gearset_loss` then holds the whole `lossMap` with `gear = "<gear_signal>"` and uses
+/// the table of the signal's gear, chosen at each event (docs/gear-losses.md); `engaged` then
+/// only starts the speeds.
+fn build(
     it: &Item,
     train: &Train,
     engaged: Option<usize>,
