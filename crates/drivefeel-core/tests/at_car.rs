@@ -5,7 +5,7 @@
 //! car's keys that the controller must not repeat are errors naming file, line, element, key.
 
 use drivefeel_core::{Error, Model, SimResult};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
 use common::{col, events, example_src, examples_dir, line_of};
@@ -113,8 +113,9 @@ fn upshifts_end_with_the_on_coming_element_stuck() {
     );
 }
 
-/// What the car gives the controller cannot be given again in `[gear_selection]`; an
-/// experiment's `set` must be a table of paths.
+/// What the car gives the controller cannot be given again in `[gear_selection]`; a shift
+/// schedule whose up line lies below its down line is refused; an experiment's `set` must be a
+/// table of paths.
 #[test]
 fn controller_keys_from_the_car_and_bad_sets_are_errors() {
     let dir = std::env::temp_dir().join(format!("drivefeel-atcar-bad-{}", std::process::id()));
@@ -135,6 +136,24 @@ fn controller_keys_from_the_car_and_bad_sets_are_errors() {
     assert_eq!(e.element.as_deref(), Some("gear_selection"), "{e}");
     assert_eq!(e.key.as_deref(), Some("final_drive"), "{e}");
     assert!(e.message.contains("set by the car"), "{e}");
+
+    // a shift schedule whose 1-2 down line lies above its up line at pedal 0
+    let car = example_src("paper/ATCar.toml")
+        .replace("downshift = [[0.0, 10, 18,", "downshift = [[0.0, 14, 18,");
+    std::fs::write(dir.join("ATCar.toml"), &car).unwrap();
+    let e = load_err(&dir.join("Exp.toml"));
+    assert!(
+        e.file.as_deref().unwrap_or("").ends_with("ATCar.toml"),
+        "{e}"
+    );
+    assert_eq!(e.line, Some(line_of(&car, "downshift = [[0.0, 14")), "{e}");
+    assert_eq!(e.element.as_deref(), Some("gear_selection"), "{e}");
+    assert_eq!(e.key.as_deref(), Some("downshift"), "{e}");
+    assert!(
+        e.message
+            .contains("lies at or below the 2-1 down-shift line"),
+        "{e}"
+    );
 
     std::fs::copy(
         examples_dir().join("paper/ATCar.toml"),
@@ -167,7 +186,7 @@ fn controller_keys_from_the_car_and_bad_sets_are_errors() {
     );
 }
 
-fn load_err(path: &PathBuf) -> Error {
+fn load_err(path: &Path) -> Error {
     match Model::from_file(path) {
         Ok(_) => panic!("{} loaded", path.display()),
         Err(e) => e,
