@@ -27,6 +27,17 @@ pub struct SVal {
 }
 
 impl SVal {
+    /// The value as an error message shows it: a string quoted, a number as written, else its
+    /// type ("a table").
+    pub fn shown(&self) -> String {
+        match &self.v {
+            V::Str(s) => format!("'{s}'"),
+            V::Int(n) => n.to_string(),
+            V::Num(x) => x.to_string(),
+            _ => format!("a {}", self.type_name()),
+        }
+    }
+
     pub fn type_name(&self) -> &'static str {
         match &self.v {
             V::Num(_) => "float",

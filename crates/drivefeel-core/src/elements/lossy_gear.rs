@@ -274,7 +274,7 @@ fn gear_signal(item: &Item, sigs: &Signals) -> Result<usize> {
             Some("gear"),
             format!(
                 "expected the name of the signal that gives the gear number, found {} (for a fixed gear give its rows as lossTable, or use a Gearbox)",
-                shown(v)
+                v.shown()
             ),
         )),
     }
@@ -296,7 +296,7 @@ fn gear_map(item: &Item) -> Result<Option<Vec<GearTable>>> {
         _ => {
             return Err(at(
                 *line,
-                format!("expected rows {MAP_ROW}, found {}", shown(v)),
+                format!("expected rows {MAP_ROW}, found {}", v.shown()),
             ))
         }
     };
@@ -330,7 +330,7 @@ fn map_row(r: &SVal) -> std::result::Result<(f64, Vec<f64>), String> {
     let cells = match &r.v {
         V::Arr(c) if c.len() == 6 => c,
         V::Arr(c) => return Err(format!("has {} entries, expected 6: {MAP_ROW}", c.len())),
-        _ => return Err(format!("expected {MAP_ROW}, found {}", shown(r))),
+        _ => return Err(format!("expected {MAP_ROW}, found {}", r.shown())),
     };
     let g = gear_number(&cells[0])?;
     let nums: Option<Vec<f64>> = cells[1..]
@@ -352,11 +352,11 @@ fn gear_number(c: &SVal) -> std::result::Result<f64, String> {
         V::Str(s) => Err(format!("unknown gear label '{s}' ({WANT})")),
         V::Int(_) | V::Num(_) => Err(format!(
             "the gear {} is not a gear number ({WANT}; a gear with no rows, e.g. 0 for neutral, has the ideal table)",
-            shown(c)
+            c.shown()
         )),
         _ => Err(format!(
             "the gear (first column) must be a number or \"R\", found {} ({WANT})",
-            shown(c)
+            c.shown()
         )),
     }
 }
@@ -367,16 +367,6 @@ fn gear_name(g: f64) -> String {
         "R".into()
     } else {
         format!("{g}")
-    }
-}
-
-/// A value as an error message shows it.
-fn shown(v: &SVal) -> String {
-    match &v.v {
-        V::Str(s) => format!("'{s}'"),
-        V::Int(n) => n.to_string(),
-        V::Num(x) => x.to_string(),
-        _ => format!("a {}", v.type_name()),
     }
 }
 

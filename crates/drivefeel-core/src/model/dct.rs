@@ -342,7 +342,7 @@ fn start_gears(
     let label = match (demand, sel.item.raw("start_gear")) {
         (Some(g), _) => format!("{g}"),
         (None, None) => "1".to_string(),
-        (None, Some((_, _, v))) => shown(v).trim_matches('"').to_string(),
+        (None, Some((_, _, v))) => v.shown().trim_matches('"').to_string(),
     };
     let Some(pos) = order
         .iter()
@@ -440,7 +440,7 @@ fn fixed_selection(
                 Some("gear"),
                 format!(
                     "unknown gear {}: this gearset has gears {} (0 = neutral)",
-                    shown(gv),
+                    gv.shown(),
                     have.join(", ")
                 ),
             ));
@@ -524,16 +524,6 @@ fn parse_gearset(it: &Item) -> Result<Layout> {
     Ok(lay)
 }
 
-/// A value as an error message shows it.
-fn shown(v: &SVal) -> String {
-    match &v.v {
-        V::Str(s) => format!("'{s}'"),
-        V::Int(n) => n.to_string(),
-        V::Num(x) => x.to_string(),
-        _ => format!("a {}", v.type_name()),
-    }
-}
-
 /// An integer key in `allowed`, or `default`.
 fn int_key(it: &Item, key: &str, allowed: &[i64], default: i64) -> Result<i64> {
     let Some((_, _, v)) = it.raw(key) else {
@@ -543,7 +533,7 @@ fn int_key(it: &Item, key: &str, allowed: &[i64], default: i64) -> Result<i64> {
         V::Int(n) if allowed.contains(&n) => Ok(n),
         _ => Err(it.err(
             Some(key),
-            format!("expected 1 or 2 (the shaft), found {}", shown(v)),
+            format!("expected 1 or 2 (the shaft), found {}", v.shown()),
         )),
     }
 }
@@ -721,7 +711,7 @@ fn parse_sleeves(it: &Item, lay: &Layout) -> Result<()> {
                         c.line,
                         format!(
                             "unknown gear {} in a sleeve (gears: {})",
-                            shown(c),
+                            c.shown(),
                             lay.gears
                                 .iter()
                                 .map(|g| g.gear.label())

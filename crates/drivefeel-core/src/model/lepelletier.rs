@@ -214,16 +214,6 @@ fn parse(it: &Item) -> Result<Train> {
     })
 }
 
-/// A value as an error message shows it.
-fn shown(v: &SVal) -> String {
-    match &v.v {
-        V::Str(s) => format!("'{s}'"),
-        V::Int(n) => n.to_string(),
-        V::Num(x) => x.to_string(),
-        _ => format!("a {}", v.type_name()),
-    }
-}
-
 /// The train's three rows (PG1 with its sun held; the two Ravigneaux rows), integer.
 fn train_rows(pg1: [f64; 2], rv: [f64; 3]) -> [[i128; 6]; 3] {
     let [zs, zr] = pg1.map(|z| z as i128);
@@ -459,7 +449,7 @@ fn loss_map(it: &Item, gears: &[Gear]) -> Result<Option<LossRows>> {
                 format!(
                     "a row's gear must be one of the engagement table's ({}), found {}",
                     have.join(", "),
-                    shown(&cells[0])
+                    cells[0].shown()
                 ),
             ));
         }
@@ -521,7 +511,7 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
                 Some("gear"),
                 format!(
                     "unknown gear {}: this gearset's engagement table has gears {} (0 = neutral)",
-                    shown(gv),
+                    gv.shown(),
                     have.join(", ")
                 ),
             ));
