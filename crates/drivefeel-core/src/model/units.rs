@@ -162,6 +162,7 @@ pub const UNITS: &[(&str, &[(&str, &str)])] = &[
             ("pressure_signals", ""),
             ("lockup_signal", ""),
             ("torque_factor_signal", ""),
+            ("gear_signal", ""),
             ("pedal", ""),
             ("brake", ""),
             ("gear_demand", ""),
