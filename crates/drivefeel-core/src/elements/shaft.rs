@@ -21,8 +21,11 @@
 //! `J_p = pi (D^4 - d^4)/32`, `c = G J_p / L`, `m = rho pi (D^2 - d^2)/4 L`,
 //! `J = m (D^2 + d^2)/8` (= `rho L J_p`).
 //!
-//! The length mode (`fixed` or `plunging`) and the joint kinds (`CV`, `cardan`) are recorded;
-//! no law uses them yet (a cardan joint's non-uniform speed ratio at an angle is not modelled).
+//! Joint kinematics (docs/shafts.md, "Joint kinematics"): a CV joint is constant velocity at
+//! any angle; a cardan joint is constant velocity only at its bend angle 0, the default, which
+//! is the only angle accepted until the hooke law `w_out / w_in = cos(beta) / (1 - sin^2(beta)
+//! sin^2(phi_in))` is built (`bend_angle > 0` is an error that says so, as is
+//! `length_mode = "plunging"`: keys that would be accepted and do nothing are errors).
 
 use super::compliance::{self, Compliance};
 use super::compliant::{Link, TorqueLaw};
@@ -168,7 +171,6 @@ pub struct Shaft {
     /// Velocity rows of tube_a, tube_b, flange_a, flange_b, and of flange_b - flange_a.
     rows: [Row; 4],
     rel_total: Row,
-    plunging: bool,
     joints: [JointKind; 2],
 }
 
@@ -259,20 +261,7 @@ fn parse_part(item: &Item, tube: bool) -> Result<(Part, Option<JointKind>)> {
             item.non_negative_or("m", 0.0)?,
         ),
     };
-    let kind = if tube {
-        None
-    } else {
-        Some(match item.opt_str("kind")?.as_deref() {
-            None | Some("CV") => JointKind::Cv,
-            Some("cardan") => JointKind::Cardan,
-            Some(k) => {
-                return Err(item.err(
-                    Some("kind"),
-                    format!("unknown joint kind '{k}' (known: CV, cardan)"),
-                ))
-            }
-        })
-    };
+    let kind = if tube { None } else { Some(joint_kind(item)?) };
     let link = compliance::parse(item, props.map(|p| p.c))?;
     item.finish(&[])?;
     Ok((
@@ -286,6 +275,48 @@ fn parse_part(item: &Item, tube: bool) -> Result<(Part, Option<JointKind>)> {
     ))
 }
 
+/// The kind of a joint and its bend angle: a cardan joint at `bend_angle = 0` (the default) is
+/// constant velocity, exactly; any other angle is rejected until the hooke law is modelled.
+fn joint_kind(item: &Item) -> Result<JointKind> {
+    let kind = match item.opt_str("kind")?.as_deref() {
+        None | Some("CV") => JointKind::Cv,
+        Some("cardan") => JointKind::Cardan,
+        Some(k) => {
+            return Err(item.err(
+                Some("kind"),
+                format!("unknown joint kind '{k}' (known: CV, cardan)"),
+            ))
+        }
+    };
+    let Some(beta) = item.opt_f64("bend_angle")? else {
+        return Ok(kind);
+    };
+    if kind == JointKind::Cv {
+        return Err(item.err(
+            Some("bend_angle"),
+            "a CV joint is constant velocity at any bend angle, so the angle would do nothing: \
+             remove it (bend_angle is a key of kind = \"cardan\")",
+        ));
+    }
+    if !(0.0..PI / 2.0).contains(&beta) {
+        return Err(item.err(
+            Some("bend_angle"),
+            format!("must be >= 0 and < pi/2 rad (90 degrees), found {beta}"),
+        ));
+    }
+    if beta > 0.0 {
+        return Err(item.err(
+            Some("bend_angle"),
+            format!(
+                "a cardan joint at a bend angle ({beta} rad) is not modelled yet: its \
+                 non-uniform speed ratio needs a state-dependent constraint (issue 25); only \
+                 bend_angle = 0, a constant-velocity cardan joint, is accepted"
+            ),
+        ));
+    }
+    Ok(kind)
+}
+
 pub fn parse(
     dom: Option<Domain>,
     base: &str,
@@ -295,16 +326,22 @@ pub fn parse(
     if base != "Shaft" || dom == Some(Domain::Translational) {
         return Ok(None);
     }
-    let plunging = match item.opt_str("length_mode")?.as_deref() {
-        None | Some("fixed") => false,
-        Some("plunging") => true,
+    match item.opt_str("length_mode")?.as_deref() {
+        None | Some("fixed") => {}
+        Some("plunging") => {
+            return Err(item.err(
+                Some("length_mode"),
+                "a plunging shaft is not modelled yet (its length state and the axial friction \
+                 of the plunging joint, issue 25): use length_mode = \"fixed\" (the default)",
+            ))
+        }
         Some(o) => {
             return Err(item.err(
                 Some("length_mode"),
-                format!("unknown length mode '{o}' (known: fixed, plunging)"),
+                format!("unknown length mode '{o}' (known: fixed; plunging is not modelled yet)"),
             ))
         }
-    };
+    }
     let w_start = item.opt_f64("w_start")?;
     let tube_item = item.sub("tube")?.ok_or_else(|| {
         item.missing(
@@ -330,11 +367,7 @@ pub fn parse(
     let parts = [joint_a, tube, joint_b];
     check_topology(item, &parts)?;
     let shaft = Shaft::assemble(item, net, parts, w_start);
-    Ok(Some(Box::new(Shaft {
-        plunging,
-        joints,
-        ..shaft
-    })))
+    Ok(Some(Box::new(Shaft { joints, ..shaft })))
 }
 
 impl Shaft {
@@ -379,7 +412,6 @@ impl Shaft {
             w_start,
             rows: Default::default(),
             rel_total: Row::default(),
-            plunging: false,
             joints: [JointKind::Cv; 2],
         }
     }
@@ -439,12 +471,8 @@ fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
 }
 
 impl Shaft {
-    /// Whether the shaft plunges (recorded; no law uses it yet).
-    pub fn plunging(&self) -> bool {
-        self.plunging
-    }
-
-    /// The joint kinds at flange_a and flange_b (recorded).
+    /// The joint kinds at flange_a and flange_b (both constant velocity: a cardan joint is
+    /// accepted only at bend angle 0).
     pub fn joint_kinds(&self) -> [JointKind; 2] {
         self.joints
     }
