@@ -1,12 +1,99 @@
-//! Shaft joint kinematics (docs/shafts.md, "Joint kinematics"): a cardan joint at bend angle 0
-//! is constant velocity (the same run as a CV joint, bit for bit), and the keys whose law is not
-//! modelled yet (a cardan joint at a bend angle, a plunging shaft) are clear errors naming the
-//! file, line, element and key, as are a bend angle of 90 degrees or more and a negative length.
+//! Shaft joint kinematics (docs/shafts.md, "Joint kinematics"): a rigid cardan joint at a bend
+//! against the Hooke law's closed form (ratio, extremes, power), two joints on one tube against
+//! the exact composition `tan(phi_out) = k tan(phi_in)`, `k = cos(beta_2)/cos(beta_1)`; at bend
+//! angle 0 a cardan joint is the CV joint, bit for bit; the keys whose law is not modelled (a
+//! plunging shaft, a compliant cardan joint at a bend) and bad angles and lengths are clear
+//! errors naming the file, line, element and key.
 
-use drivefeel_core::Model;
+use drivefeel_core::{Model, SimOptions, SimResult};
+use std::f64::consts::PI;
 
 mod common;
-use common::{check_error, col, line_of, load_or_run_error, run};
+use common::{check_error, col, example_src, line_of, load_or_run_error, run, run_with};
+
+/// The Hooke joint's ratio `w_out/w_in` with the input yoke angle from the bend plane.
+fn hooke(phi: f64, beta: f64) -> f64 {
+    let (s, c) = (beta.sin(), phi.cos());
+    beta.cos() / (1.0 - s * s * c * c)
+}
+
+/// Two joints in one plane with in-phase yokes: `k / (cos^2 phi + k^2 sin^2 phi)`.
+fn pair(phi: f64, b1: f64, b2: f64) -> f64 {
+    let k = b2.cos() / b1.cos();
+    k / (phi.cos().powi(2) + k * k * phi.sin().powi(2))
+}
+
+fn audited() -> SimOptions {
+    SimOptions {
+        energy_audit: Some(true),
+        ..Default::default()
+    }
+}
+
+/// `load.w / drive.w` and `drive.phi` of the rows of the last revolution of `r`.
+fn last_revolution(r: &SimResult) -> (Vec<f64>, Vec<f64>) {
+    let (wd, wl, phi) = (col(r, "drive.w"), col(r, "load.w"), col(r, "drive.phi"));
+    let end = phi[phi.len() - 1];
+    let keep: Vec<usize> = (0..phi.len())
+        .filter(|&i| phi[i] >= end - 2.0 * PI)
+        .collect();
+    (
+        keep.iter().map(|&i| wl[i] / wd[i]).collect(),
+        keep.iter().map(|&i| phi[i]).collect(),
+    )
+}
+
+fn max_min(v: &[f64]) -> (f64, f64) {
+    let max = v.iter().cloned().fold(f64::MIN, f64::max);
+    (max, v.iter().cloned().fold(f64::MAX, f64::min))
+}
+
+#[test]
+fn rigid_cardan_joint_follows_the_hooke_law() {
+    let r = run_with(&example_src("driveline/CardanBend.toml"), &audited());
+    let beta = 20f64.to_radians();
+    let (wd, wl, phi) = (col(&r, "drive.w"), col(&r, "load.w"), col(&r, "drive.phi"));
+    assert!(phi[phi.len() - 1] > 2.0 * PI, "less than a revolution");
+    let err = (0..phi.len())
+        .map(|i| (wl[i] / wd[i] - hooke(phi[i], beta)).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "CardanBend: max |ratio - closed form| {err:.3e} over {} rows",
+        phi.len()
+    );
+    assert!(err < 1e-6, "{err}");
+    let (ratio, _) = last_revolution(&r);
+    let (max, min) = max_min(&ratio);
+    eprintln!(
+        "max - 1/cos {:.3e}, min - cos {:.3e}",
+        max - 1.0 / beta.cos(),
+        min - beta.cos()
+    );
+    assert!((max - 1.0 / beta.cos()).abs() < 1e-6, "{max}");
+    assert!((min - beta.cos()).abs() < 1e-6, "{min}");
+    assert!(r.energy.relative_residual < 1e-8, "{:?}", r.energy);
+    eprintln!("audit residual {:.3e}", r.energy.relative_residual);
+}
+
+#[test]
+fn rigid_cardan_joint_conserves_power() {
+    let r = run(&example_src("driveline/CardanBend.toml").replace(
+        "outputs = [\"drive.w\", \"load.w\", \"drive.phi\"]",
+        "outputs = [\"drive.w\", \"load.w\", \"drive.a\", \"load.a\"]",
+    ));
+    let (wd, wl) = (col(&r, "drive.w"), col(&r, "load.w"));
+    let (ad, al) = (col(&r, "drive.a"), col(&r, "load.a"));
+    let p_in: Vec<f64> = (0..wd.len()).map(|i| -1.0e4 * wd[i] * ad[i]).collect();
+    let p_out: Vec<f64> = (0..wd.len()).map(|i| 0.5 * wl[i] * al[i]).collect();
+    let scale = p_out.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    // the load's power swings through +-scale: a joint that lost or made power shows here
+    assert!(scale > 1e4, "{scale}");
+    let err = (0..wd.len())
+        .map(|i| (p_in[i] - p_out[i]).abs() / scale)
+        .fold(0.0, f64::max);
+    eprintln!("power in - out: {err:.3e} of the peak {scale:.4e} W");
+    assert!(err < 1e-9, "{err}");
+}
 
 /// An inertia driven by a torque through a shaft with a compliant tube and a rigid joint_b of
 /// the kind `KIND` (the tests replace the marker lines).
@@ -76,15 +163,20 @@ fn cardan_at_zero_bend_is_constant_velocity_as_cv() {
 }
 
 #[test]
-fn cardan_at_a_bend_angle_is_not_modelled() {
-    let src = SHAFT.replace("# ANGLE", "bend_angle = 0.349");
+fn compliant_cardan_joint_at_a_bend_is_not_modelled() {
+    let src = SHAFT
+        .replace(
+            "model = \"rigid\"\nkind",
+            "model = \"linear\"\nc = 1.0e5\nJ = 0.001\nkind",
+        )
+        .replace("# ANGLE", "bend_angle = 0.349");
     let e = load_or_run_error(&src);
     check_error(
         &e,
         line_of(&src, "bend_angle = 0.349"),
         Some("s"),
         Some("joint_b.bend_angle"),
-        "a cardan joint at a bend angle (0.349 rad) is not modelled yet",
+        "a compliant cardan joint at a bend is not modelled yet",
     );
 }
 
@@ -145,4 +237,56 @@ fn negative_tube_length() {
         Some("tube.length"),
         "must be > 0, found -1.5",
     );
+}
+
+const Z: &str = "driveline/CardanPropshaftZ.toml";
+const B12: &str = "bend_angle = 0.20943951023931956";
+
+/// Max over the rows of `|load.w/drive.w - law(drive.phi)|`, and the residual amplitude
+/// `(max - min)/2` of the ratio over the last revolution.
+fn against(r: &SimResult, law: impl Fn(f64) -> f64) -> (f64, f64) {
+    let (wd, wl, phi) = (col(r, "drive.w"), col(r, "load.w"), col(r, "drive.phi"));
+    let err = (0..phi.len())
+        .map(|i| (wl[i] / wd[i] - law(phi[i])).abs())
+        .fold(0.0, f64::max);
+    let (ratio, _) = last_revolution(r);
+    let (max, min) = max_min(&ratio);
+    (err, (max - min) / 2.0)
+}
+
+#[test]
+fn z_arrangement_with_equal_angles_cancels() {
+    let src = example_src(Z).replace(B12, "bend_angle = 0.17453292519943295");
+    let (err, amp) = against(&run(&src), |_| 1.0);
+    eprintln!("Z 10/10: max |load.w/drive.w - 1| {err:.3e}, amplitude {amp:.3e}");
+    assert!(err < 1e-9, "{err}");
+}
+
+#[test]
+fn z_arrangement_with_unequal_angles_leaves_the_closed_form_residual() {
+    let (b1, b2) = (10f64.to_radians(), 12f64.to_radians());
+    let (err, amp) = against(&run(&example_src(Z)), |phi| pair(phi, b1, b2));
+    let k = b2.cos() / b1.cos();
+    let exact = (1.0 / k - k).abs() / 2.0;
+    let second = (b2 * b2 - b1 * b1) / 2.0;
+    eprintln!(
+        "Z 10/12: waveform error {err:.3e}; amplitude {amp:.6e}, closed form {exact:.6e} \
+         ({:.2e} relative), second order {second:.6e}",
+        amp / exact - 1.0
+    );
+    assert!(err < 1e-6, "{err}");
+    assert!((amp / exact - 1.0).abs() < 0.01, "{amp} vs {exact}");
+}
+
+#[test]
+fn yokes_turned_by_90_degrees_add_the_fluctuations() {
+    // tan(phi_out) = tan(phi_in) / (cos(beta_1) cos(beta_2)): the pair law with k = 1/(c1 c2)
+    let src = example_src(Z).replace("yoke_phase = 0.0", &format!("yoke_phase = {}", PI / 2.0));
+    let (b1, b2) = (10f64.to_radians(), 12f64.to_radians());
+    let k = 1.0 / (b1.cos() * b2.cos());
+    let law = |phi: f64| k / (phi.cos().powi(2) + k * k * phi.sin().powi(2));
+    let (err, amp) = against(&run(&src), law);
+    eprintln!("W 90 degrees: waveform error {err:.3e}, amplitude {amp:.4e}");
+    assert!(err < 1e-6, "{err}");
+    assert!(amp > 0.03, "{amp}");
 }

@@ -8,6 +8,7 @@
 
 pub mod at_controller;
 pub mod backlash;
+pub mod cardan;
 pub mod chassis;
 pub mod compliance;
 pub mod compliant;
@@ -165,6 +166,15 @@ pub trait Element: Send + Sync {
     /// the own states `x` and the other signals (evaluated before). Called after every
     /// evaluation of the signals, so the elements that read a driven signal see its value.
     fn control(&self, _t: f64, _u: &[f64], _x: &[f64], _sig: &mut [f64]) {}
+    /// Kinematic constraints `w_out - r w_in = 0` whose ratio moves with the element's states
+    /// (a rigid cardan joint at a bend, elements/cardan.rs): rows of the hybrid system.
+    fn moving_rows(&self) -> Vec<cardan::MovingRow> {
+        Vec::new()
+    }
+    /// Moving row `k` at the velocities `u` and the own states `x`: its ratio `r` and `dr/dt`.
+    fn moving_ratio(&self, _k: usize, _u: &[f64], _x: &[f64]) -> (f64, f64) {
+        (1.0, 0.0)
+    }
 }
 
 impl Clone for Box<dyn Element> {

@@ -27,6 +27,7 @@
 //! sin^2(phi_in))` is built (`bend_angle > 0` is an error that says so, as is
 //! `length_mode = "plunging"`: keys that would be accepted and do nothing are errors).
 
+use super::cardan::{MovingRow, ShaftBends};
 use super::compliance::{self, Compliance};
 use super::compliant::{Link, TorqueLaw};
 use super::{Ctx, Element, Power};
@@ -130,6 +131,8 @@ struct Part {
     link: Link<Compliance>,
     j: f64,
     m: f64,
+    /// Bend angle of a rigid cardan joint (0: the part merges its flanges when rigid).
+    beta: f64,
     /// Offsets of the part's states and roots within the element's.
     off: usize,
     roff: usize,
@@ -141,12 +144,17 @@ impl Part {
             link: Link::new(Compliance::rigid(), 0.0),
             j: 0.0,
             m: 0.0,
+            beta: 0.0,
             off: 0,
             roff: 0,
         }
     }
     fn is_rigid(&self) -> bool {
         self.link.law.is_rigid()
+    }
+    /// A rigid part that joins its two flanges into one node (not a cardan joint at a bend).
+    fn merges(&self) -> bool {
+        self.is_rigid() && self.beta == 0.0
     }
     fn n_states(&self) -> usize {
         self.link.n_states()
@@ -172,6 +180,8 @@ pub struct Shaft {
     rows: [Row; 4],
     rel_total: Row,
     joints: [JointKind; 2],
+    /// The cardan joints at a bend, if any.
+    bends: Option<ShaftBends>,
 }
 
 /// Geometry of the tube, if given: `(c, J, m)`.
@@ -261,23 +271,34 @@ fn parse_part(item: &Item, tube: bool) -> Result<(Part, Option<JointKind>)> {
             item.non_negative_or("m", 0.0)?,
         ),
     };
-    let kind = if tube { None } else { Some(joint_kind(item)?) };
+    let (kind, beta) = match tube {
+        true => (None, 0.0),
+        false => joint_kind(item).map(|(k, b)| (Some(k), b))?,
+    };
     let link = compliance::parse(item, props.map(|p| p.c))?;
+    if beta > 0.0 && !link.law.is_rigid() {
+        return Err(item.err(
+            Some("bend_angle"),
+            "a compliant cardan joint at a bend is not modelled yet: make the joint rigid \
+             (model = \"rigid\") and give its compliance to the tube",
+        ));
+    }
     item.finish(&[])?;
     Ok((
         Part {
             link,
             j,
             m,
+            beta,
             ..Part::rigid()
         },
         kind,
     ))
 }
 
-/// The kind of a joint and its bend angle: a cardan joint at `bend_angle = 0` (the default) is
-/// constant velocity, exactly; any other angle is rejected until the hooke law is modelled.
-fn joint_kind(item: &Item) -> Result<JointKind> {
+/// The kind of a joint and its bend angle (0 unless a cardan joint at a bend): a cardan joint at
+/// `bend_angle = 0` (the default) is constant velocity, exactly.
+fn joint_kind(item: &Item) -> Result<(JointKind, f64)> {
     let kind = match item.opt_str("kind")?.as_deref() {
         None | Some("CV") => JointKind::Cv,
         Some("cardan") => JointKind::Cardan,
@@ -289,7 +310,7 @@ fn joint_kind(item: &Item) -> Result<JointKind> {
         }
     };
     let Some(beta) = item.opt_f64("bend_angle")? else {
-        return Ok(kind);
+        return Ok((kind, 0.0));
     };
     if kind == JointKind::Cv {
         return Err(item.err(
@@ -304,17 +325,42 @@ fn joint_kind(item: &Item) -> Result<JointKind> {
             format!("must be >= 0 and < pi/2 rad (90 degrees), found {beta}"),
         ));
     }
-    if beta > 0.0 {
+    Ok((kind, beta))
+}
+
+/// The bent cardan joints of a shaft with the keys `yoke_phase` (rad, 0: joint_b's input yoke
+/// in phase with joint_a's output yoke) and `yoke_angle_start` (rad, 0: flange_a's yoke in the
+/// bend plane), each an error where it would do nothing.
+fn bends(item: &Item, parts: &[Part; 3]) -> Result<Option<ShaftBends>> {
+    let beta = [parts[JOINT_A].beta, parts[JOINT_B].beta];
+    let phase = item.opt_f64("yoke_phase")?;
+    let start = item.opt_f64("yoke_angle_start")?;
+    if beta == [0.0, 0.0] {
+        let key = if phase.is_some() {
+            "yoke_phase"
+        } else {
+            "yoke_angle_start"
+        };
+        if phase.is_some() || start.is_some() {
+            return Err(item.err(
+                Some(key),
+                "applies to cardan joints at a bend (joint bend_angle > 0), and this shaft has none",
+            ));
+        }
+        return Ok(None);
+    }
+    if phase.is_some() && beta[1] == 0.0 {
         return Err(item.err(
-            Some("bend_angle"),
-            format!(
-                "a cardan joint at a bend angle ({beta} rad) is not modelled yet: its \
-                 non-uniform speed ratio needs a state-dependent constraint (issue 25); only \
-                 bend_angle = 0, a constant-velocity cardan joint, is accepted"
-            ),
+            Some("yoke_phase"),
+            "is the phase of joint_b's input yoke, and joint_b is not a cardan joint at a bend",
         ));
     }
-    Ok(kind)
+    Ok(Some(ShaftBends {
+        beta,
+        phase: phase.unwrap_or(0.0),
+        start: start.unwrap_or(0.0),
+        ..ShaftBends::default()
+    }))
 }
 
 pub fn parse(
@@ -363,11 +409,21 @@ pub fn parse(
     };
     let joint_a = side("joint_a", 0)?;
     let joint_b = side("joint_b", 1)?;
-    item.finish(&["type", "name"])?;
     let parts = [joint_a, tube, joint_b];
+    let bends = bends(item, &parts)?;
+    item.finish(&["type", "name"])?;
     check_topology(item, &parts)?;
     let shaft = Shaft::assemble(item, net, parts, w_start);
-    Ok(Some(Box::new(Shaft { joints, ..shaft })))
+    let bends = bends.map(|b| ShaftBends {
+        state: shaft.n_states,
+        ..b
+    });
+    Ok(Some(Box::new(Shaft {
+        joints,
+        n_states: shaft.n_states + usize::from(bends.is_some()),
+        bends,
+        ..shaft
+    })))
 }
 
 impl Shaft {
@@ -382,7 +438,7 @@ impl Shaft {
         let f = FLANGES.map(|n| net.flange(&item.name, n, Domain::Rotational, FlangeKind::Normal));
         let (mut off, mut roff) = (0, 0);
         for (i, p) in parts.iter_mut().enumerate() {
-            if p.is_rigid() {
+            if p.merges() {
                 net.rigid(f[i], f[i + 1]);
             }
             if p.j > 0.0 {
@@ -413,6 +469,7 @@ impl Shaft {
             rows: Default::default(),
             rel_total: Row::default(),
             joints: [JointKind::Cv; 2],
+            bends: None,
         }
     }
 }
@@ -422,7 +479,9 @@ impl Shaft {
 fn outputs(parts: &[Part; 3]) -> usize {
     let compliant = parts.iter().filter(|p| !p.is_rigid()).count();
     let plastic = parts.iter().any(|p| p.link.law.is_plastic());
-    if plastic {
+    if compliant == 0 {
+        0
+    } else if plastic {
         Q::ALL.len()
     } else if compliant > 1 {
         Q::PhiPA as usize
@@ -433,7 +492,7 @@ fn outputs(parts: &[Part; 3]) -> usize {
 
 /// Reject an all-rigid shaft and a node without inertia between two compliant parts.
 fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
-    if parts.iter().all(|p| p.is_rigid()) {
+    if parts.iter().all(|p| p.merges()) {
         let j: f64 = parts.iter().map(|p| p.j).sum();
         return Err(item.err(
             Some("tube"),
@@ -446,7 +505,7 @@ fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
     let mut node = 1;
     while node <= 2 {
         let mut last = node;
-        while last < 3 && parts[last].is_rigid() {
+        while last < 3 && parts[last].merges() {
             last += 1;
         }
         // the body spans nodes node..=last; it is internal if it touches neither end
@@ -509,6 +568,19 @@ impl Element for Shaft {
             }
         }
         self.rows = [net.row(f[1]), net.row(f[2]), net.row(f[0]), net.row(f[3])];
+        if let Some(b) = &mut self.bends {
+            b.rows = (0..2)
+                .filter(|&j| b.beta[j] > 0.0)
+                .map(|j| {
+                    let (i, o) = if j == 0 { (0, 1) } else { (2, 3) };
+                    let row = MovingRow {
+                        input: net.row(f[i]),
+                        output: net.row(f[o]),
+                    };
+                    (j, row)
+                })
+                .collect();
+        }
         self.rel_total = net.relative_row(f[0], f[3]);
     }
     fn n_states(&self) -> usize {
@@ -518,11 +590,18 @@ impl Element for Shaft {
         for p in &self.parts {
             p.link.init_states(&mut x[p.off..p.off + p.n_states()]);
         }
+        if let Some(b) = &self.bends {
+            x[b.state] = b.start;
+        }
     }
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
         for p in self.parts.iter().filter(|p| !p.is_rigid()) {
             let k = p.n_states();
             p.link.eval(c.u, p.states(x), &mut dx[p.off..p.off + k], f);
+        }
+        if let Some(b) = &self.bends {
+            // the input yoke turns with flange_a
+            dx[b.state] = self.rows[2].dot(c.u);
         }
     }
     fn n_roots(&self) -> usize {
@@ -590,11 +669,34 @@ impl Element for Shaft {
     }
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {
         let [ta, tb, fa, fb] = &self.rows;
-        match self.w_start {
+        let mut v = match self.w_start {
             // the internal nodes start at the given speed
             Some(w) => vec![(ta.clone(), w, true), (tb.clone(), w, true)],
             // else each tube end follows the nearer end flange (where nothing else decides)
             None => vec![(ta.minus(fa), 0.0, false), (tb.minus(fb), 0.0, false)],
+        };
+        // a bent cardan joint's kinematics at the start angles hold from the start
+        if let Some(b) = &self.bends {
+            let mut x = vec![0.0; self.n_states];
+            self.init_states(&mut x);
+            let twists = [self.twist(JOINT_A, &x), self.twist(TUBE, &x)];
+            for (k, (_, row)) in b.rows.iter().enumerate() {
+                let (r, _) = b.ratio(k, &[], b.start, twists);
+                v.push((row.at(r), 0.0, true));
+            }
         }
+        v
+    }
+    fn moving_rows(&self) -> Vec<MovingRow> {
+        self.bends.as_ref().map_or_else(Vec::new, |b| {
+            b.rows.iter().map(|(_, r)| r.clone()).collect()
+        })
+    }
+    fn moving_ratio(&self, k: usize, u: &[f64], x: &[f64]) -> (f64, f64) {
+        let Some(b) = &self.bends else {
+            return (1.0, 0.0);
+        };
+        let twists = [self.twist(JOINT_A, x), self.twist(TUBE, x)];
+        b.ratio(k, u, x[b.state], twists)
     }
 }

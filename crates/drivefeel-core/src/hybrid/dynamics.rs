@@ -53,6 +53,9 @@ impl System {
     pub(super) fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
         let n = self.n_u;
         self.forces(t, y, dy, ws);
+        if !self.moving.is_empty() {
+            self.moving_reactions(y, ws);
+        }
         // u' = A f
         dy[..n].iter_mut().for_each(|d| *d = 0.0);
         self.add_a_times(&ws.f, &mut dy[..n]);

@@ -13,7 +13,7 @@ impl System {
     pub fn jac_mul(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) {
         let n = self.n_u;
         let ws = &mut *self.ws.borrow_mut();
-        if self.gears_sliding() {
+        if self.rhs_nonlinear() {
             return self.jac_mul_full(t, y, v, out, ws);
         }
         let same = ws.has_base && !ws.base_full && ws.base_t == t && ws.base[..] == y[..];
@@ -91,7 +91,7 @@ impl System {
         let ws = &mut *self.ws.borrow_mut();
         ws.has_base = false;
         jac.fill(0.0);
-        if self.gears_sliding() {
+        if self.rhs_nonlinear() {
             return self.jacobian_dense(t, y, jac, ws);
         }
         let mut f0 = std::mem::take(&mut ws.f0);
@@ -163,7 +163,7 @@ impl System {
     /// The structural pattern of [`System::jacobian`] in the current mode (row-major).
     pub fn jacobian_pattern(&self, pat: &mut [bool]) {
         let ny = self.n_y;
-        if self.gears_sliding() {
+        if self.rhs_nonlinear() {
             pat.fill(true);
             return;
         }

@@ -22,6 +22,7 @@ mod dynamics;
 mod energy;
 mod events;
 mod jacobian;
+mod kinematic;
 mod outputs;
 pub mod structure;
 #[cfg(test)]
@@ -30,6 +31,7 @@ mod trim;
 
 pub use outputs::OutputSrc;
 
+use crate::elements::cardan::MovingRow;
 use crate::elements::friction::Friction;
 use crate::elements::lossy_gear::LossyGear;
 use crate::elements::switching::{Switching, N_ROOTS};
@@ -132,6 +134,8 @@ pub struct System {
     pub frictions: Vec<Friction>,
     pub gears: Vec<LossyGear>,
     pub signals: Signals,
+    /// Moving kinematic rows (kinematic.rs): element, its row index, the row.
+    moving: Vec<(usize, usize, MovingRow)>,
     elem_off: Vec<usize>,
     elem_root_off: Vec<usize>,
     /// The elements that declare root functions.
@@ -260,6 +264,7 @@ impl System {
         let mut sys = System {
             n_u,
             n_y: off,
+            moving: kinematic::collect(&p.elements),
             elements: p.elements,
             frictions,
             gears: p.gears,
@@ -315,10 +320,6 @@ impl System {
             .iter()
             .map(|g| (g.name.clone(), g.mesh.clone()))
             .collect()
-    }
-
-    fn gears_sliding(&self) -> bool {
-        self.gears.iter().any(|g| g.mode.sliding())
     }
 
     /// The switching devices, friction elements first, then lossy gears: device `k` is
