@@ -290,3 +290,28 @@ fn yokes_turned_by_90_degrees_add_the_fluctuations() {
     assert!(err < 1e-6, "{err}");
     assert!(amp > 0.03, "{amp}");
 }
+
+#[test]
+fn energy_audit_closes_through_a_launch_with_a_cardan_halfshaft() {
+    // ModesClutchLockup.toml with its half-shaft as a Shaft: a rigid cardan joint at 6 degrees
+    // at the gearbox, the same tube compliance; the clutch slides, then locks at an event
+    let spring = "type = \"SpringDamper\"\nname = \"halfshaft\"\nc = 10200.0\nd = 116.0\n";
+    let shaft = "type = \"Shaft\"\nname = \"halfshaft\"\n[element.joint_a]\nkind = \"cardan\"\n\
+                 model = \"rigid\"\nbend_angle = 0.10471975511965977\n[element.tube]\n\
+                 model = \"linear\"\nc = 10200.0\nd = 116.0\nJ = 0.02\n";
+    let src = example_src("driveline/ModesClutchLockup.toml");
+    assert!(src.contains(spring));
+    let src = src.replace(spring, shaft);
+    let r = run_with(&src, &audited());
+    let mode = col(&r, "clutch.mode");
+    assert!(
+        mode.contains(&-1.0) && mode[mode.len() - 1] == 0.0,
+        "slides, then locks"
+    );
+    let plain = run_with(&example_src("driveline/ModesClutchLockup.toml"), &audited());
+    eprintln!(
+        "launch: audit residual {:.3e} (with a spring-damper half-shaft {:.3e}), {:?}",
+        r.energy.relative_residual, plain.energy.relative_residual, r.energy
+    );
+    assert!(r.energy.relative_residual < 1e-7, "{:?}", r.energy);
+}
