@@ -315,3 +315,56 @@ fn energy_audit_closes_through_a_launch_with_a_cardan_halfshaft() {
     );
     assert!(r.energy.relative_residual < 1e-7, "{:?}", r.energy);
 }
+
+#[test]
+fn no_drift_over_a_hundred_revolutions() {
+    // the yoke angle is the only integrated angle and the row's residual is pulled back, so
+    // neither the ratio nor the Z arrangement's cancellation degrades over a long run
+    let long = |src: String| {
+        src.replace("stop_time = 0.07", "stop_time = 6.3")
+            .replace("output_interval = 0.00002", "output_interval = 0.0007")
+    };
+    let beta = 20f64.to_radians();
+    let r = run(&long(example_src("driveline/CardanBend.toml")));
+    let (err, _) = against(&r, |phi| hooke(phi, beta));
+    let phi = col(&r, "drive.phi");
+    assert!(phi[phi.len() - 1] > 200.0 * PI, "{}", phi[phi.len() - 1]);
+    let z = long(example_src(Z).replace(B12, "bend_angle = 0.17453292519943295"));
+    let (zerr, _) = against(&run(&z), |_| 1.0);
+    eprintln!("100 revolutions: single joint {err:.3e}, Z 10/10 {zerr:.3e}");
+    assert!(err < 1e-6, "{err}");
+    assert!(zerr < 1e-9, "{zerr}");
+}
+
+#[test]
+fn a_bent_joint_b_alone_follows_the_law_from_its_own_plane() {
+    let src = example_src("driveline/CardanBend.toml")
+        .replace("[element.joint_a]", "[element.joint_b]")
+        .replace("stop_time = 0.07", "stop_time = 0.02");
+    let (err, _) = against(&run(&src), |phi| hooke(phi, 20f64.to_radians()));
+    eprintln!("joint_b alone: {err:.3e}");
+    assert!(err < 1e-6, "{err}");
+}
+
+#[test]
+fn yoke_keys_that_would_do_nothing() {
+    let src = example_src("driveline/CardanBend.toml")
+        .replace("name = \"prop\"\n", "name = \"prop\"\nyoke_phase = 0.5\n");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "yoke_phase = 0.5"),
+        Some("prop"),
+        Some("yoke_phase"),
+        "is the phase between the yokes of two cardan joints at a bend",
+    );
+    let src = SHAFT.replace("# LENGTH", "yoke_angle_start = 0.5");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "yoke_angle_start = 0.5"),
+        Some("s"),
+        Some("yoke_angle_start"),
+        "applies to cardan joints at a bend",
+    );
+}

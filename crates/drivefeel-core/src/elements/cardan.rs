@@ -73,17 +73,17 @@ pub struct ShaftBends {
 
 impl ShaftBends {
     /// The input yoke angle of joint `j` from the angle `phi_a` of flange_a's yoke and the
-    /// twists of joint_a and the tube: position level, nothing integrated but `phi_a`.
+    /// twists of joint_a and the tube: position level, nothing integrated but `phi_a`. With
+    /// joint_b the only bent joint, `phi_a` is measured from joint_b's bend plane.
     pub fn input_angle(&self, j: usize, phi_a: f64, twist_a: f64, twist_tube: f64) -> f64 {
         if j == 0 {
             return phi_a;
         }
-        let tube_a = if self.beta[0] > 0.0 {
-            output_angle(phi_a, self.beta[0])
-        } else {
-            phi_a + twist_a
-        };
-        tube_a + twist_tube + PI / 2.0 + self.phase
+        if self.beta[0] == 0.0 {
+            // joint_b alone: phi_a is its input yoke's angle (less the twists)
+            return phi_a + twist_a + twist_tube;
+        }
+        output_angle(phi_a, self.beta[0]) + twist_tube + PI / 2.0 + self.phase
     }
 
     /// Row `k`'s ratio and `dr/dt` at the velocities `u` (`twists` of joint_a and the tube;

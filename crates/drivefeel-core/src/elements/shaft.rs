@@ -349,10 +349,10 @@ fn bends(item: &Item, parts: &[Part; 3]) -> Result<Option<ShaftBends>> {
         }
         return Ok(None);
     }
-    if phase.is_some() && beta[1] == 0.0 {
+    if phase.is_some() && beta.contains(&0.0) {
         return Err(item.err(
             Some("yoke_phase"),
-            "is the phase of joint_b's input yoke, and joint_b is not a cardan joint at a bend",
+            "is the phase between the yokes of two cardan joints at a bend, and this shaft has one",
         ));
     }
     Ok(Some(ShaftBends {
