@@ -22,10 +22,11 @@
 //! `J = m (D^2 + d^2)/8` (= `rho L J_p`).
 //!
 //! Joint kinematics (docs/shafts.md, "Joint kinematics"): a CV joint is constant velocity at
-//! any angle; a cardan joint is constant velocity only at its bend angle 0, the default, which
-//! is the only angle accepted until the hooke law `w_out / w_in = cos(beta) / (1 - sin^2(beta)
-//! sin^2(phi_in))` is built (`bend_angle > 0` is an error that says so, as is
-//! `length_mode = "plunging"`: keys that would be accepted and do nothing are errors).
+//! any angle; a cardan joint is constant velocity at `bend_angle = 0` (the default). A rigid
+//! cardan joint at a bend keeps its two flanges apart and joins them by the Hooke law
+//! (elements/cardan.rs), a moving row of the hybrid system (hybrid/kinematic.rs), with the
+//! angle of flange_a's yoke as one more state. A compliant cardan joint at a bend and
+//! `length_mode = "plunging"` are errors that say they are not modelled yet.
 
 use super::cardan::{MovingRow, ShaftBends};
 use super::compliance::{self, Compliance};
