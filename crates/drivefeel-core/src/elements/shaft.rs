@@ -21,9 +21,14 @@
 //! `J_p = pi (D^4 - d^4)/32`, `c = G J_p / L`, `m = rho pi (D^2 - d^2)/4 L`,
 //! `J = m (D^2 + d^2)/8` (= `rho L J_p`).
 //!
-//! The length mode (`fixed` or `plunging`) and the joint kinds (`CV`, `cardan`) are recorded;
-//! no law uses them yet (a cardan joint's non-uniform speed ratio at an angle is not modelled).
+//! Joint kinematics (docs/shafts.md, "Joint kinematics"): a CV joint is constant velocity at
+//! any angle; a cardan joint is constant velocity at `bend_angle = 0` (the default). A rigid
+//! cardan joint at a bend keeps its two flanges apart and joins them by the Hooke law
+//! (elements/cardan.rs), a moving row of the hybrid system (hybrid/kinematic.rs), with the
+//! angle of flange_a's yoke as one more state. A compliant cardan joint at a bend and
+//! `length_mode = "plunging"` are errors that say they are not modelled yet.
 
+use super::cardan::{MovingRow, ShaftBends};
 use super::compliance::{self, Compliance};
 use super::compliant::{Link, TorqueLaw};
 use super::{Ctx, Element, Power};
@@ -127,6 +132,8 @@ struct Part {
     link: Link<Compliance>,
     j: f64,
     m: f64,
+    /// Bend angle of a rigid cardan joint (0: the part merges its flanges when rigid).
+    beta: f64,
     /// Offsets of the part's states and roots within the element's.
     off: usize,
     roff: usize,
@@ -138,12 +145,17 @@ impl Part {
             link: Link::new(Compliance::rigid(), 0.0),
             j: 0.0,
             m: 0.0,
+            beta: 0.0,
             off: 0,
             roff: 0,
         }
     }
     fn is_rigid(&self) -> bool {
         self.link.law.is_rigid()
+    }
+    /// A rigid part that joins its two flanges into one node (not a cardan joint at a bend).
+    fn merges(&self) -> bool {
+        self.is_rigid() && self.beta == 0.0
     }
     fn n_states(&self) -> usize {
         self.link.n_states()
@@ -168,8 +180,9 @@ pub struct Shaft {
     /// Velocity rows of tube_a, tube_b, flange_a, flange_b, and of flange_b - flange_a.
     rows: [Row; 4],
     rel_total: Row,
-    plunging: bool,
     joints: [JointKind; 2],
+    /// The cardan joints at a bend, if any.
+    bends: Option<ShaftBends>,
 }
 
 /// Geometry of the tube, if given: `(c, J, m)`.
@@ -259,31 +272,96 @@ fn parse_part(item: &Item, tube: bool) -> Result<(Part, Option<JointKind>)> {
             item.non_negative_or("m", 0.0)?,
         ),
     };
-    let kind = if tube {
-        None
-    } else {
-        Some(match item.opt_str("kind")?.as_deref() {
-            None | Some("CV") => JointKind::Cv,
-            Some("cardan") => JointKind::Cardan,
-            Some(k) => {
-                return Err(item.err(
-                    Some("kind"),
-                    format!("unknown joint kind '{k}' (known: CV, cardan)"),
-                ))
-            }
-        })
+    let (kind, beta) = match tube {
+        true => (None, 0.0),
+        false => joint_kind(item).map(|(k, b)| (Some(k), b))?,
     };
     let link = compliance::parse(item, props.map(|p| p.c))?;
+    if beta > 0.0 && !link.law.is_rigid() {
+        return Err(item.err(
+            Some("bend_angle"),
+            "a compliant cardan joint at a bend is not modelled yet: make the joint rigid \
+             (model = \"rigid\") and give its compliance to the tube",
+        ));
+    }
     item.finish(&[])?;
     Ok((
         Part {
             link,
             j,
             m,
+            beta,
             ..Part::rigid()
         },
         kind,
     ))
+}
+
+/// The kind of a joint and its bend angle (0 unless a cardan joint at a bend): a cardan joint at
+/// `bend_angle = 0` (the default) is constant velocity, exactly.
+fn joint_kind(item: &Item) -> Result<(JointKind, f64)> {
+    let kind = match item.opt_str("kind")?.as_deref() {
+        None | Some("CV") => JointKind::Cv,
+        Some("cardan") => JointKind::Cardan,
+        Some(k) => {
+            return Err(item.err(
+                Some("kind"),
+                format!("unknown joint kind '{k}' (known: CV, cardan)"),
+            ))
+        }
+    };
+    let Some(beta) = item.opt_f64("bend_angle")? else {
+        return Ok((kind, 0.0));
+    };
+    if kind == JointKind::Cv {
+        return Err(item.err(
+            Some("bend_angle"),
+            "a CV joint is constant velocity at any bend angle, so the angle would do nothing: \
+             remove it (bend_angle is a key of kind = \"cardan\")",
+        ));
+    }
+    if !(0.0..PI / 2.0).contains(&beta) {
+        return Err(item.err(
+            Some("bend_angle"),
+            format!("must be >= 0 and < pi/2 rad (90 degrees), found {beta}"),
+        ));
+    }
+    Ok((kind, beta))
+}
+
+/// The bent cardan joints of a shaft with the keys `yoke_phase` (rad, 0: joint_b's input yoke
+/// in phase with joint_a's output yoke) and `yoke_angle_start` (rad, 0: flange_a's yoke in the
+/// bend plane), each an error where it would do nothing.
+fn bends(item: &Item, parts: &[Part; 3]) -> Result<Option<ShaftBends>> {
+    let beta = [parts[JOINT_A].beta, parts[JOINT_B].beta];
+    let phase = item.opt_f64("yoke_phase")?;
+    let start = item.opt_f64("yoke_angle_start")?;
+    if beta == [0.0, 0.0] {
+        let key = if phase.is_some() {
+            "yoke_phase"
+        } else {
+            "yoke_angle_start"
+        };
+        if phase.is_some() || start.is_some() {
+            return Err(item.err(
+                Some(key),
+                "applies to cardan joints at a bend (joint bend_angle > 0), and this shaft has none",
+            ));
+        }
+        return Ok(None);
+    }
+    if phase.is_some() && beta.contains(&0.0) {
+        return Err(item.err(
+            Some("yoke_phase"),
+            "is the phase between the yokes of two cardan joints at a bend, and this shaft has one",
+        ));
+    }
+    Ok(Some(ShaftBends {
+        beta,
+        phase: phase.unwrap_or(0.0),
+        start: start.unwrap_or(0.0),
+        ..ShaftBends::default()
+    }))
 }
 
 pub fn parse(
@@ -295,16 +373,22 @@ pub fn parse(
     if base != "Shaft" || dom == Some(Domain::Translational) {
         return Ok(None);
     }
-    let plunging = match item.opt_str("length_mode")?.as_deref() {
-        None | Some("fixed") => false,
-        Some("plunging") => true,
+    match item.opt_str("length_mode")?.as_deref() {
+        None | Some("fixed") => {}
+        Some("plunging") => {
+            return Err(item.err(
+                Some("length_mode"),
+                "a plunging shaft is not modelled yet (its length state and the axial friction \
+                 of the plunging joint, issue 25): use length_mode = \"fixed\" (the default)",
+            ))
+        }
         Some(o) => {
             return Err(item.err(
                 Some("length_mode"),
-                format!("unknown length mode '{o}' (known: fixed, plunging)"),
+                format!("unknown length mode '{o}' (known: fixed; plunging is not modelled yet)"),
             ))
         }
-    };
+    }
     let w_start = item.opt_f64("w_start")?;
     let tube_item = item.sub("tube")?.ok_or_else(|| {
         item.missing(
@@ -326,13 +410,19 @@ pub fn parse(
     };
     let joint_a = side("joint_a", 0)?;
     let joint_b = side("joint_b", 1)?;
-    item.finish(&["type", "name"])?;
     let parts = [joint_a, tube, joint_b];
+    let bends = bends(item, &parts)?;
+    item.finish(&["type", "name"])?;
     check_topology(item, &parts)?;
     let shaft = Shaft::assemble(item, net, parts, w_start);
+    let bends = bends.map(|b| ShaftBends {
+        state: shaft.n_states,
+        ..b
+    });
     Ok(Some(Box::new(Shaft {
-        plunging,
         joints,
+        n_states: shaft.n_states + usize::from(bends.is_some()),
+        bends,
         ..shaft
     })))
 }
@@ -349,7 +439,7 @@ impl Shaft {
         let f = FLANGES.map(|n| net.flange(&item.name, n, Domain::Rotational, FlangeKind::Normal));
         let (mut off, mut roff) = (0, 0);
         for (i, p) in parts.iter_mut().enumerate() {
-            if p.is_rigid() {
+            if p.merges() {
                 net.rigid(f[i], f[i + 1]);
             }
             if p.j > 0.0 {
@@ -379,8 +469,8 @@ impl Shaft {
             w_start,
             rows: Default::default(),
             rel_total: Row::default(),
-            plunging: false,
             joints: [JointKind::Cv; 2],
+            bends: None,
         }
     }
 }
@@ -390,7 +480,9 @@ impl Shaft {
 fn outputs(parts: &[Part; 3]) -> usize {
     let compliant = parts.iter().filter(|p| !p.is_rigid()).count();
     let plastic = parts.iter().any(|p| p.link.law.is_plastic());
-    if plastic {
+    if compliant == 0 {
+        0
+    } else if plastic {
         Q::ALL.len()
     } else if compliant > 1 {
         Q::PhiPA as usize
@@ -401,7 +493,7 @@ fn outputs(parts: &[Part; 3]) -> usize {
 
 /// Reject an all-rigid shaft and a node without inertia between two compliant parts.
 fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
-    if parts.iter().all(|p| p.is_rigid()) {
+    if parts.iter().all(|p| p.merges()) {
         let j: f64 = parts.iter().map(|p| p.j).sum();
         return Err(item.err(
             Some("tube"),
@@ -414,7 +506,7 @@ fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
     let mut node = 1;
     while node <= 2 {
         let mut last = node;
-        while last < 3 && parts[last].is_rigid() {
+        while last < 3 && parts[last].merges() {
             last += 1;
         }
         // the body spans nodes node..=last; it is internal if it touches neither end
@@ -439,12 +531,8 @@ fn check_topology(item: &Item, parts: &[Part; 3]) -> Result<()> {
 }
 
 impl Shaft {
-    /// Whether the shaft plunges (recorded; no law uses it yet).
-    pub fn plunging(&self) -> bool {
-        self.plunging
-    }
-
-    /// The joint kinds at flange_a and flange_b (recorded).
+    /// The joint kinds at flange_a and flange_b (both constant velocity: a cardan joint is
+    /// accepted only at bend angle 0).
     pub fn joint_kinds(&self) -> [JointKind; 2] {
         self.joints
     }
@@ -481,6 +569,19 @@ impl Element for Shaft {
             }
         }
         self.rows = [net.row(f[1]), net.row(f[2]), net.row(f[0]), net.row(f[3])];
+        if let Some(b) = &mut self.bends {
+            b.rows = (0..2)
+                .filter(|&j| b.beta[j] > 0.0)
+                .map(|j| {
+                    let (i, o) = if j == 0 { (0, 1) } else { (2, 3) };
+                    let row = MovingRow {
+                        input: net.row(f[i]),
+                        output: net.row(f[o]),
+                    };
+                    (j, row)
+                })
+                .collect();
+        }
         self.rel_total = net.relative_row(f[0], f[3]);
     }
     fn n_states(&self) -> usize {
@@ -490,11 +591,18 @@ impl Element for Shaft {
         for p in &self.parts {
             p.link.init_states(&mut x[p.off..p.off + p.n_states()]);
         }
+        if let Some(b) = &self.bends {
+            x[b.state] = b.start;
+        }
     }
     fn eval(&self, c: &Ctx, x: &[f64], dx: &mut [f64], f: &mut [f64]) {
         for p in self.parts.iter().filter(|p| !p.is_rigid()) {
             let k = p.n_states();
             p.link.eval(c.u, p.states(x), &mut dx[p.off..p.off + k], f);
+        }
+        if let Some(b) = &self.bends {
+            // the input yoke turns with flange_a
+            dx[b.state] = self.rows[2].dot(c.u);
         }
     }
     fn n_roots(&self) -> usize {
@@ -562,11 +670,34 @@ impl Element for Shaft {
     }
     fn initial_speeds(&self) -> Vec<(Row, f64, bool)> {
         let [ta, tb, fa, fb] = &self.rows;
-        match self.w_start {
+        let mut v = match self.w_start {
             // the internal nodes start at the given speed
             Some(w) => vec![(ta.clone(), w, true), (tb.clone(), w, true)],
             // else each tube end follows the nearer end flange (where nothing else decides)
             None => vec![(ta.minus(fa), 0.0, false), (tb.minus(fb), 0.0, false)],
+        };
+        // a bent cardan joint's kinematics at the start angles hold from the start
+        if let Some(b) = &self.bends {
+            let mut x = vec![0.0; self.n_states];
+            self.init_states(&mut x);
+            let twists = [self.twist(JOINT_A, &x), self.twist(TUBE, &x)];
+            for (k, (_, row)) in b.rows.iter().enumerate() {
+                let (r, _) = b.ratio(k, &[], b.start, twists);
+                v.push((row.at(r), 0.0, true));
+            }
         }
+        v
+    }
+    fn moving_rows(&self) -> Vec<MovingRow> {
+        self.bends.as_ref().map_or_else(Vec::new, |b| {
+            b.rows.iter().map(|(_, r)| r.clone()).collect()
+        })
+    }
+    fn moving_ratio(&self, k: usize, u: &[f64], x: &[f64]) -> (f64, f64) {
+        let Some(b) = &self.bends else {
+            return (1.0, 0.0);
+        };
+        let twists = [self.twist(JOINT_A, x), self.twist(TUBE, x)];
+        b.ratio(k, u, x[b.state], twists)
     }
 }

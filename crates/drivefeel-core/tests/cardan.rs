@@ -1,0 +1,370 @@
+//! Shaft joint kinematics (docs/shafts.md, "Joint kinematics"): a rigid cardan joint at a bend
+//! against the Hooke law's closed form (ratio, extremes, power), two joints on one tube against
+//! the exact composition `tan(phi_out) = k tan(phi_in)`, `k = cos(beta_2)/cos(beta_1)`; at bend
+//! angle 0 a cardan joint is the CV joint, bit for bit; the keys whose law is not modelled (a
+//! plunging shaft, a compliant cardan joint at a bend) and bad angles and lengths are clear
+//! errors naming the file, line, element and key.
+
+use drivefeel_core::{Model, SimOptions, SimResult};
+use std::f64::consts::PI;
+
+mod common;
+use common::{check_error, col, example_src, line_of, load_or_run_error, run, run_with};
+
+/// The Hooke joint's ratio `w_out/w_in` with the input yoke angle from the bend plane.
+fn hooke(phi: f64, beta: f64) -> f64 {
+    let (s, c) = (beta.sin(), phi.cos());
+    beta.cos() / (1.0 - s * s * c * c)
+}
+
+/// Two joints in one plane with in-phase yokes: `k / (cos^2 phi + k^2 sin^2 phi)`.
+fn pair(phi: f64, b1: f64, b2: f64) -> f64 {
+    let k = b2.cos() / b1.cos();
+    k / (phi.cos().powi(2) + k * k * phi.sin().powi(2))
+}
+
+fn audited() -> SimOptions {
+    SimOptions {
+        energy_audit: Some(true),
+        ..Default::default()
+    }
+}
+
+/// `load.w / drive.w` and `drive.phi` of the rows of the last revolution of `r`.
+fn last_revolution(r: &SimResult) -> (Vec<f64>, Vec<f64>) {
+    let (wd, wl, phi) = (col(r, "drive.w"), col(r, "load.w"), col(r, "drive.phi"));
+    let end = phi[phi.len() - 1];
+    let keep: Vec<usize> = (0..phi.len())
+        .filter(|&i| phi[i] >= end - 2.0 * PI)
+        .collect();
+    (
+        keep.iter().map(|&i| wl[i] / wd[i]).collect(),
+        keep.iter().map(|&i| phi[i]).collect(),
+    )
+}
+
+fn max_min(v: &[f64]) -> (f64, f64) {
+    let max = v.iter().cloned().fold(f64::MIN, f64::max);
+    (max, v.iter().cloned().fold(f64::MAX, f64::min))
+}
+
+#[test]
+fn rigid_cardan_joint_follows_the_hooke_law() {
+    let r = run_with(&example_src("driveline/CardanBend.toml"), &audited());
+    let beta = 20f64.to_radians();
+    let (wd, wl, phi) = (col(&r, "drive.w"), col(&r, "load.w"), col(&r, "drive.phi"));
+    assert!(phi[phi.len() - 1] > 2.0 * PI, "less than a revolution");
+    let err = (0..phi.len())
+        .map(|i| (wl[i] / wd[i] - hooke(phi[i], beta)).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "CardanBend: max |ratio - closed form| {err:.3e} over {} rows",
+        phi.len()
+    );
+    assert!(err < 1e-6, "{err}");
+    let (ratio, _) = last_revolution(&r);
+    let (max, min) = max_min(&ratio);
+    eprintln!(
+        "max - 1/cos {:.3e}, min - cos {:.3e}",
+        max - 1.0 / beta.cos(),
+        min - beta.cos()
+    );
+    assert!((max - 1.0 / beta.cos()).abs() < 1e-6, "{max}");
+    assert!((min - beta.cos()).abs() < 1e-6, "{min}");
+    assert!(r.energy.relative_residual < 1e-8, "{:?}", r.energy);
+    eprintln!("audit residual {:.3e}", r.energy.relative_residual);
+}
+
+#[test]
+fn rigid_cardan_joint_conserves_power() {
+    let r = run(&example_src("driveline/CardanBend.toml").replace(
+        "outputs = [\"drive.w\", \"load.w\", \"drive.phi\"]",
+        "outputs = [\"drive.w\", \"load.w\", \"drive.a\", \"load.a\"]",
+    ));
+    let (wd, wl) = (col(&r, "drive.w"), col(&r, "load.w"));
+    let (ad, al) = (col(&r, "drive.a"), col(&r, "load.a"));
+    let p_in: Vec<f64> = (0..wd.len()).map(|i| -1.0e4 * wd[i] * ad[i]).collect();
+    let p_out: Vec<f64> = (0..wd.len()).map(|i| 0.5 * wl[i] * al[i]).collect();
+    let scale = p_out.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    // the load's power swings through +-scale: a joint that lost or made power shows here
+    assert!(scale > 1e4, "{scale}");
+    let err = (0..wd.len())
+        .map(|i| (p_in[i] - p_out[i]).abs() / scale)
+        .fold(0.0, f64::max);
+    eprintln!("power in - out: {err:.3e} of the peak {scale:.4e} W");
+    assert!(err < 1e-9, "{err}");
+}
+
+/// An inertia driven by a torque through a shaft with a compliant tube and a rigid joint_b of
+/// the kind `KIND` (the tests replace the marker lines).
+const SHAFT: &str = r#"
+[simulation]
+stop_time = 0.2
+output_interval = 0.002
+
+[network]
+connections = [["src.flange", "J1.flange_a"], ["J1.flange_b", "s.flange_a"], ["s.flange_b", "J2.flange_a"]]
+
+[[signal]]
+type = "Sine"
+name = "drive"
+amplitude = 50.0
+frequency = 10.0
+
+[[element]]
+type = "Torque"
+name = "src"
+tau = "drive"
+
+[[element]]
+type = "Inertia"
+name = "J1"
+J = 0.05
+w_start = 100.0
+
+[[element]]
+type = "Inertia"
+name = "J2"
+J = 0.2
+
+[[element]]
+type = "Shaft"
+name = "s"
+# LENGTH
+
+[element.tube]
+model = "linear"
+d = 1.0
+outer_diameter = 0.075
+wall = 0.002
+length = 1.5
+material = "steel"
+
+[element.joint_b]
+model = "rigid"
+kind = "cardan"
+# ANGLE
+"#;
+
+#[test]
+fn cardan_at_zero_bend_is_constant_velocity_as_cv() {
+    let cardan = run(&SHAFT.replace("# ANGLE", "bend_angle = 0.0"));
+    let cv = run(&SHAFT.replace("kind = \"cardan\"", "kind = \"CV\""));
+    let (a, b) = (col(&cardan, "J2.w"), col(&cv, "J2.w"));
+    assert!(a.len() > 50);
+    // the run moves: the load's speed changes by more than 1 rad/s
+    let span =
+        a.iter().cloned().fold(f64::MIN, f64::max) - a.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(span > 1.0, "span {span}");
+    assert_eq!(
+        a, b,
+        "a cardan joint at bend angle 0 must be the CV joint's run"
+    );
+}
+
+#[test]
+fn compliant_cardan_joint_at_a_bend_is_not_modelled() {
+    let src = SHAFT
+        .replace(
+            "model = \"rigid\"\nkind",
+            "model = \"linear\"\nc = 1.0e5\nJ = 0.001\nkind",
+        )
+        .replace("# ANGLE", "bend_angle = 0.349");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "bend_angle = 0.349"),
+        Some("s"),
+        Some("joint_b.bend_angle"),
+        "a compliant cardan joint at a bend is not modelled yet",
+    );
+}
+
+#[test]
+fn bend_angle_of_90_degrees_or_more_or_negative() {
+    for v in ["1.5707963267948966", "2.0", "-0.1"] {
+        let line = format!("bend_angle = {v}");
+        let src = SHAFT.replace("# ANGLE", &line);
+        let e = load_or_run_error(&src);
+        check_error(
+            &e,
+            line_of(&src, &line),
+            Some("s"),
+            Some("joint_b.bend_angle"),
+            "must be >= 0 and < pi/2 rad (90 degrees)",
+        );
+    }
+}
+
+#[test]
+fn bend_angle_on_a_cv_joint_does_nothing_so_is_an_error() {
+    let src = SHAFT
+        .replace("kind = \"cardan\"", "kind = \"CV\"")
+        .replace("# ANGLE", "bend_angle = 0.1");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "bend_angle = 0.1"),
+        Some("s"),
+        Some("joint_b.bend_angle"),
+        "a CV joint is constant velocity at any bend angle",
+    );
+}
+
+#[test]
+fn plunging_shaft_is_not_modelled_and_fixed_is_accepted() {
+    let src = SHAFT.replace("# LENGTH", "length_mode = \"plunging\"");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "length_mode = \"plunging\""),
+        Some("s"),
+        Some("length_mode"),
+        "a plunging shaft is not modelled yet",
+    );
+    let fixed = SHAFT.replace("# LENGTH", "length_mode = \"fixed\"");
+    Model::from_str(&fixed, "fixed.toml").expect("a fixed-length shaft is accepted");
+}
+
+#[test]
+fn negative_tube_length() {
+    let src = SHAFT.replace("length = 1.5", "length = -1.5");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "length = -1.5"),
+        Some("s"),
+        Some("tube.length"),
+        "must be > 0, found -1.5",
+    );
+}
+
+const Z: &str = "driveline/CardanPropshaftZ.toml";
+const B12: &str = "bend_angle = 0.20943951023931956";
+
+/// Max over the rows of `|load.w/drive.w - law(drive.phi)|`, and the residual amplitude
+/// `(max - min)/2` of the ratio over the last revolution.
+fn against(r: &SimResult, law: impl Fn(f64) -> f64) -> (f64, f64) {
+    let (wd, wl, phi) = (col(r, "drive.w"), col(r, "load.w"), col(r, "drive.phi"));
+    let err = (0..phi.len())
+        .map(|i| (wl[i] / wd[i] - law(phi[i])).abs())
+        .fold(0.0, f64::max);
+    let (ratio, _) = last_revolution(r);
+    let (max, min) = max_min(&ratio);
+    (err, (max - min) / 2.0)
+}
+
+#[test]
+fn z_arrangement_with_equal_angles_cancels() {
+    let src = example_src(Z).replace(B12, "bend_angle = 0.17453292519943295");
+    let (err, amp) = against(&run(&src), |_| 1.0);
+    eprintln!("Z 10/10: max |load.w/drive.w - 1| {err:.3e}, amplitude {amp:.3e}");
+    assert!(err < 1e-9, "{err}");
+}
+
+#[test]
+fn z_arrangement_with_unequal_angles_leaves_the_closed_form_residual() {
+    let (b1, b2) = (10f64.to_radians(), 12f64.to_radians());
+    let (err, amp) = against(&run(&example_src(Z)), |phi| pair(phi, b1, b2));
+    let k = b2.cos() / b1.cos();
+    let exact = (1.0 / k - k).abs() / 2.0;
+    let second = (b2 * b2 - b1 * b1) / 2.0;
+    eprintln!(
+        "Z 10/12: waveform error {err:.3e}; amplitude {amp:.6e}, closed form {exact:.6e} \
+         ({:.2e} relative), second order {second:.6e}",
+        amp / exact - 1.0
+    );
+    assert!(err < 1e-6, "{err}");
+    assert!((amp / exact - 1.0).abs() < 0.01, "{amp} vs {exact}");
+}
+
+#[test]
+fn yokes_turned_by_90_degrees_add_the_fluctuations() {
+    // tan(phi_out) = tan(phi_in) / (cos(beta_1) cos(beta_2)): the pair law with k = 1/(c1 c2)
+    let src = example_src(Z).replace("yoke_phase = 0.0", &format!("yoke_phase = {}", PI / 2.0));
+    let (b1, b2) = (10f64.to_radians(), 12f64.to_radians());
+    let k = 1.0 / (b1.cos() * b2.cos());
+    let law = |phi: f64| k / (phi.cos().powi(2) + k * k * phi.sin().powi(2));
+    let (err, amp) = against(&run(&src), law);
+    eprintln!("W 90 degrees: waveform error {err:.3e}, amplitude {amp:.4e}");
+    assert!(err < 1e-6, "{err}");
+    assert!(amp > 0.03, "{amp}");
+}
+
+#[test]
+fn energy_audit_closes_through_a_launch_with_a_cardan_halfshaft() {
+    // ModesClutchLockup.toml with its half-shaft as a Shaft: a rigid cardan joint at 6 degrees
+    // at the gearbox, the same tube compliance; the clutch slides, then locks at an event
+    let spring = "type = \"SpringDamper\"\nname = \"halfshaft\"\nc = 10200.0\nd = 116.0\n";
+    let shaft = "type = \"Shaft\"\nname = \"halfshaft\"\n[element.joint_a]\nkind = \"cardan\"\n\
+                 model = \"rigid\"\nbend_angle = 0.10471975511965977\n[element.tube]\n\
+                 model = \"linear\"\nc = 10200.0\nd = 116.0\nJ = 0.02\n";
+    let src = example_src("driveline/ModesClutchLockup.toml");
+    assert!(src.contains(spring));
+    let src = src.replace(spring, shaft);
+    let r = run_with(&src, &audited());
+    let mode = col(&r, "clutch.mode");
+    assert!(
+        mode.contains(&-1.0) && mode[mode.len() - 1] == 0.0,
+        "slides, then locks"
+    );
+    let plain = run_with(&example_src("driveline/ModesClutchLockup.toml"), &audited());
+    eprintln!(
+        "launch: audit residual {:.3e} (with a spring-damper half-shaft {:.3e}), {:?}",
+        r.energy.relative_residual, plain.energy.relative_residual, r.energy
+    );
+    assert!(r.energy.relative_residual < 1e-7, "{:?}", r.energy);
+}
+
+#[test]
+fn no_drift_over_a_hundred_revolutions() {
+    // the yoke angle is the only integrated angle and the row's residual is pulled back, so
+    // neither the ratio nor the Z arrangement's cancellation degrades over a long run
+    let long = |src: String| {
+        src.replace("stop_time = 0.07", "stop_time = 6.3")
+            .replace("output_interval = 0.00002", "output_interval = 0.0007")
+    };
+    let beta = 20f64.to_radians();
+    let r = run(&long(example_src("driveline/CardanBend.toml")));
+    let (err, _) = against(&r, |phi| hooke(phi, beta));
+    let phi = col(&r, "drive.phi");
+    assert!(phi[phi.len() - 1] > 200.0 * PI, "{}", phi[phi.len() - 1]);
+    let z = long(example_src(Z).replace(B12, "bend_angle = 0.17453292519943295"));
+    let (zerr, _) = against(&run(&z), |_| 1.0);
+    eprintln!("100 revolutions: single joint {err:.3e}, Z 10/10 {zerr:.3e}");
+    assert!(err < 1e-6, "{err}");
+    assert!(zerr < 1e-9, "{zerr}");
+}
+
+#[test]
+fn a_bent_joint_b_alone_follows_the_law_from_its_own_plane() {
+    let src = example_src("driveline/CardanBend.toml")
+        .replace("[element.joint_a]", "[element.joint_b]")
+        .replace("stop_time = 0.07", "stop_time = 0.02");
+    let (err, _) = against(&run(&src), |phi| hooke(phi, 20f64.to_radians()));
+    eprintln!("joint_b alone: {err:.3e}");
+    assert!(err < 1e-6, "{err}");
+}
+
+#[test]
+fn yoke_keys_that_would_do_nothing() {
+    let src = example_src("driveline/CardanBend.toml")
+        .replace("name = \"prop\"\n", "name = \"prop\"\nyoke_phase = 0.5\n");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "yoke_phase = 0.5"),
+        Some("prop"),
+        Some("yoke_phase"),
+        "is the phase between the yokes of two cardan joints at a bend",
+    );
+    let src = SHAFT.replace("# LENGTH", "yoke_angle_start = 0.5");
+    let e = load_or_run_error(&src);
+    check_error(
+        &e,
+        line_of(&src, "yoke_angle_start = 0.5"),
+        Some("s"),
+        Some("yoke_angle_start"),
+        "applies to cardan joints at a bend",
+    );
+}
