@@ -469,6 +469,25 @@ pub fn input(item: &Item, key: &str, v: NumOrSignal, sigs: &Signals) -> Result<I
     }
 }
 
+/// A number-or-signal input `key`; when the table lacks it, the signal `dflt` (or none).
+pub fn input_or(
+    item: &Item,
+    key: &str,
+    dflt: Option<&str>,
+    sigs: &Signals,
+) -> Result<Option<Input>> {
+    match (item.opt_num_or_signal(key)?, dflt) {
+        (Some(v), _) => Ok(Some(input(item, key, v, sigs)?)),
+        (None, Some(n)) => Ok(Some(input(
+            item,
+            key,
+            NumOrSignal::Signal(n.into(), item.line),
+            sigs,
+        )?)),
+        (None, None) => Ok(None),
+    }
+}
+
 /// The driven signal a controller writes, named by `key` (default `dflt`).
 pub fn driven_slot(item: &Item, key: &str, dflt: &str, sigs: &Signals) -> Result<usize> {
     let name = item.opt_str(key)?.unwrap_or_else(|| dflt.to_string());

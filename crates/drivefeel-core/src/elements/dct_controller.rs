@@ -43,14 +43,14 @@
 //! Pre-selection: in gear n the idle shaft carries n + 1 (or n - 1 when a down-shift is asked
 //! for); changing it releases the old sleeve and applies the new one `sleeve_delay` later.
 
+use super::RPM;
 use super::{Ctx, Element};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{driven_named, driven_slot, input, Input, Signals};
-use crate::spec::{Item, NumOrSignal};
+use crate::signals::{driven_named, driven_slot, input_or, Input, Signals};
+use crate::spec::Item;
 use crate::table::Table1D;
 
-const RPM: f64 = std::f64::consts::PI / 30.0;
 const KMH: f64 = 1.0 / 3.6;
 /// Number of root functions (see [`DctController::roots`]).
 const N_ROOTS: usize = 4;
@@ -226,18 +226,7 @@ pub fn parse(
     driven.extend([clutches[0].slot, clutches[1].slot, slot_torque]);
     let mut driven_units = vec!["N"; gears.len()];
     driven_units.extend(["Pa", "Pa", "1"]);
-    let signal = |key: &str, dflt: Option<&str>| -> Result<Option<Input>> {
-        match (item.opt_num_or_signal(key)?, dflt) {
-            (Some(v), _) => Ok(Some(input(item, key, v, sigs)?)),
-            (None, Some(n)) => Ok(Some(input(
-                item,
-                key,
-                NumOrSignal::Signal(n.into(), item.line),
-                sigs,
-            )?)),
-            (None, None) => Ok(None),
-        }
-    };
+    let signal = |key: &str, dflt: Option<&str>| input_or(item, key, dflt, sigs);
     let pedal = signal("pedal", Some("pedal"))?.expect("a default");
     let temperature = signal("temperature", None)?.unwrap_or(Input::Const(80.0));
     let gear_demand = signal("gear_demand", None)?;

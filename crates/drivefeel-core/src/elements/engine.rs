@@ -32,6 +32,7 @@
 //! trim: a car that has stood at idle in gear, its converter at stall or its open pack
 //! dragging, long enough for the governor to settle).
 
+use super::RPM;
 use super::{Ctx, Element, Power, StartTrim};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
@@ -39,8 +40,6 @@ use crate::signals::input;
 use crate::signals::{Input, Signals};
 use crate::spec::{Item, NumOrSignal};
 use crate::table::Table1D;
-
-const RPM: f64 = std::f64::consts::PI / 30.0;
 
 crate::quantities! {
     pub enum Q {

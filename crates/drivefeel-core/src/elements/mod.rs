@@ -6,6 +6,9 @@
 //! generalized forces, writes the derivatives of the states it owns, declares root functions
 //! for its kinks, and reports stored energy and power for the energy audit.
 
+/// Radians per second per revolution per minute (`rpm x RPM = rad/s`).
+pub const RPM: f64 = std::f64::consts::PI / 30.0;
+
 pub mod at_controller;
 pub mod backlash;
 pub mod cardan;

@@ -26,14 +26,13 @@
 //! or "rad/s/sqrt(Nm)" (`C = 1 / K^2` after conversion); `capacity` = `C` in N m s^2/rad^2;
 //! `MP2000` = impeller torque at 2000 rpm in N m (`C = MP2000 / (2000 rpm)^2`).
 
+use super::RPM;
 use super::{Ctx, Element, Power};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
 use crate::spec::Item;
 use crate::table::Table1D;
 
-/// rad/s per rpm.
-const RPM: f64 = std::f64::consts::PI / 30.0;
 /// N m per lbf ft (exact: 0.3048 m x 4.4482216152605 N).
 const LBF_FT: f64 = 0.3048 * 4.448_221_615_260_5;
 

@@ -496,12 +496,7 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
     let (_, gl, gv) = it
         .raw("gear")
         .ok_or_else(|| it.missing("gear", "key 'gear' (1..6, \"R\" or 0 for neutral)"))?;
-    let label = match &gv.v {
-        V::Str(s) => s.clone(),
-        V::Int(n) => n.to_string(),
-        V::Num(x) if x.fract() == 0.0 => format!("{}", *x as i64),
-        _ => String::new(),
-    };
+    let label = gear_label(gv);
     let engaged = match train.gears.iter().position(|g| g.label == label) {
         _ if label == "0" => None,
         Some(k) => Some(k),
@@ -524,6 +519,16 @@ fn fixed_selection(sel: &Slot, train: &Train, b: &mut Builder) -> Result<Option<
         b.constant(&format!("tcu_p_{x}"), p, *gl);
     }
     Ok(engaged)
+}
+
+/// A gear as a key gives it: `"R"`, `2` or `2.0` as its label ("R", "2"); "" for anything else.
+pub(super) fn gear_label(v: &SVal) -> String {
+    match &v.v {
+        V::Str(s) => s.clone(),
+        V::Int(n) => n.to_string(),
+        V::Num(x) if x.fract() == 0.0 => format!("{}", *x as i64),
+        _ => String::new(),
+    }
 }
 
 /// The member bodies, the two sets, the loss stage and their connections; every reaction goes

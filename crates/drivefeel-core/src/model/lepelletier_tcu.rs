@@ -23,10 +23,9 @@
 use super::lepelletier::{Train, ELEMENTS};
 use super::vehicle::{num, text, Builder, Slot};
 use crate::elements::friction::annulus_mean_radius;
+use crate::elements::RPM;
 use crate::error::Result;
 use crate::spec::{speed_table, Item, SVal, V};
-
-const RPM: f64 = std::f64::consts::PI / 30.0;
 
 /// The controller's driven signals besides the five element pressures.
 pub(super) const LOCKUP_SIGNAL: &str = "tcu_p_lockup";
@@ -92,7 +91,8 @@ pub(super) fn selection(
     if let Some(lu) = car.engagement.item.sub("lockup")? {
         extra.push(("lockup", merged(it, "lockup", lockup_map(&lu)?, l)?));
     }
-    if let Some(g) = super::dct::driver_gear_start(b) {
+    let demand = super::dct::driver_gear_start(b);
+    if let Some(g) = demand {
         extra.push(("gear_demand", text(l, "gear")));
         extra.push(("start_gear", num(l, g)));
     }
@@ -115,7 +115,7 @@ pub(super) fn selection(
     ] {
         b.connect(l, &[&format!("gear_selection.{f}"), to]);
     }
-    Ok(start_gear(it, train, b))
+    Ok(start_gear(it, train, demand))
 }
 
 /// The tooth counts and the engagement table, in the controller's order (forward gears 1, 2,
@@ -269,18 +269,14 @@ fn merged(it: &Item, key: &'static str, map: [f64; 3], l: usize) -> Result<SVal>
     })
 }
 
-/// The start gear (the driver's first gear demand, else `start_gear`, else 1) as an index of
-/// the train's table; none when the label is unknown (the controller's parse names the key).
-fn start_gear(it: &Item, train: &Train, b: &Builder) -> Option<usize> {
-    let label = match (super::dct::driver_gear_start(b), it.raw("start_gear")) {
+/// The start gear (the driver's first gear demand `demand`, else `start_gear`, else 1) as an
+/// index of the train's table; none when the label is unknown (the controller's parse names
+/// the key).
+fn start_gear(it: &Item, train: &Train, demand: Option<f64>) -> Option<usize> {
+    let label = match (demand, it.raw("start_gear")) {
         (Some(g), _) => format!("{g}"),
         (None, None) => "1".to_string(),
-        (None, Some((_, _, v))) => match &v.v {
-            V::Str(s) => s.clone(),
-            V::Int(n) => n.to_string(),
-            V::Num(x) => format!("{x}"),
-            _ => return None,
-        },
+        (None, Some((_, _, v))) => super::lepelletier::gear_label(v),
     };
     train.gears.iter().position(|g| g.label == label)
 }

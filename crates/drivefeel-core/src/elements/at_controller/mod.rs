@@ -76,7 +76,7 @@ mod train;
 use super::{Ctx, Element};
 use crate::error::Result;
 use crate::network::{Domain, FlangeId, FlangeKind, NetBuilder, Network, Row};
-use crate::signals::{driven_named, driven_slot, Input, Signals};
+use crate::signals::{driven_named, driven_slot, input_or, Input, Signals};
 use crate::spec::Item;
 use parse::{common, Calibration, ElemMap, Gear};
 
@@ -222,9 +222,9 @@ pub fn parse(
     let mut driven: Vec<usize> = maps.iter().map(|m| m.slot).collect();
     driven.extend([lockup.slot, slot_torque]);
     driven.extend(slot_gear);
-    let pedal = parse::signal(item, "pedal", Some("pedal"), sigs)?.expect("a default");
-    let brake = parse::signal(item, "brake", None, sigs)?;
-    let gear_demand = parse::signal(item, "gear_demand", None, sigs)?;
+    let pedal = input_or(item, "pedal", Some("pedal"), sigs)?.expect("a default");
+    let brake = input_or(item, "brake", None, sigs)?;
+    let gear_demand = input_or(item, "gear_demand", None, sigs)?;
     let r_wheel = item.positive("r_wheel")?;
     let i_fd = item.req_f64("final_drive")?;
     if i_fd == 0.0 {

@@ -5,11 +5,11 @@
 
 use super::train::{gear_train, Teeth, ELEMENTS, TABLE_6HP26, TEETH_6HP26};
 use crate::error::Result;
-use crate::signals::{driven_named, input, Input, Signals};
-use crate::spec::{Item, NumOrSignal, V};
+use crate::signals::{driven_named, Signals};
+use crate::spec::{Item, V};
 use crate::table::Table1D;
 
-pub const RPM: f64 = std::f64::consts::PI / 30.0;
+pub use crate::elements::RPM;
 pub const KMH: f64 = 1.0 / 3.6;
 
 /// One gear: its label, ratio (input over output speed), its two elements and their static
@@ -396,20 +396,6 @@ pub fn lockup_map(item: &Item, sigs: &Signals) -> Result<ElemMap> {
         [0.5e5, 0.13 * 2.0 * 0.11565 * 0.03, 5.0e5],
         slot,
     )
-}
-
-/// A number-or-signal input `key` (default: the signal `dflt`, or absent).
-pub fn signal(item: &Item, key: &str, dflt: Option<&str>, sigs: &Signals) -> Result<Option<Input>> {
-    match (item.opt_num_or_signal(key)?, dflt) {
-        (Some(v), _) => Ok(Some(input(item, key, v, sigs)?)),
-        (None, Some(n)) => Ok(Some(input(
-            item,
-            key,
-            NumOrSignal::Signal(n.into(), item.line),
-            sigs,
-        )?)),
-        (None, None) => Ok(None),
-    }
 }
 
 /// The shift lines `key = [[pedal, v_1, ..., v_n-1], ...]` (km/h), one table per gear step.
